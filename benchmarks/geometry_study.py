@@ -86,7 +86,8 @@ class StudySettings:
     side_views : tip-camera viewpoints per behaviour on a ring around the object.
     side_distance : their horizontal distance from the object's silhouette centre, m.
     depth_inner : also add the cameras' object hit points to the inner bound, not only the
-        tip contacts and the tracked point. Each hit depth gets Gaussian noise
+        tip contacts and the tracked point (on by default, as in the environment, whose
+        overhead views add their hit points to the inner bound too). Each hit depth gets Gaussian noise
         ``depth_noise`` along its ray (a depth camera's error); the hull of the noisy points
         is then eroded by ``depth_pad_sigmas * depth_noise`` (every facet moved inward), which
         keeps it inside the hull of the true hit points whenever no error exceeds that pad:
@@ -111,7 +112,7 @@ class StudySettings:
     table_pad: float = 1e-3
     side_views: int = 2
     side_distance: float = 0.35
-    depth_inner: bool = False
+    depth_inner: bool = True
     depth_noise: float = 1e-3
     depth_pad_sigmas: float = 5.0
     free_space: bool = False
@@ -436,7 +437,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--pad-pixels", type=float, default=StudySettings.pad_pixels,
                    help="silhouette dilation, pixel pitches")
     p.add_argument("--depth-inner", action="store_true",
-                   help="add the cameras' object hit points to the inner bound")
+                   help="add the cameras' object hit points to the inner bound (the default)")
+    p.add_argument("--no-depth-inner", action="store_true",
+                   help="inner bound from tip contacts and the tracked point only")
     p.add_argument("--depth-noise", type=float, default=StudySettings.depth_noise,
                    help="depth error standard deviation for --depth-inner, m")
     p.add_argument("--free-space", action="store_true",
@@ -448,7 +451,8 @@ def main(argv: list[str] | None = None) -> int:
         p.error("need --objects >= 1, --behaviours >= 0, --pixels >= 8, --pad-pixels >= 0")
     if not a.depth_noise >= 0:
         p.error("need --depth-noise >= 0")
-    s = StudySettings(pixels=a.pixels, pad_pixels=a.pad_pixels, depth_inner=a.depth_inner,
+    s = StudySettings(pixels=a.pixels, pad_pixels=a.pad_pixels,
+                      depth_inner=not a.no_depth_inner,
                       depth_noise=a.depth_noise, free_space=a.free_space and not a.no_free_space)
     t0 = time.perf_counter()
     reports: list[ObjectReport] = []
