@@ -325,6 +325,9 @@ def test_build_observations_fields_and_smoothed_force():
     for o, i in zip(obs, sel, strict=True):
         np.testing.assert_array_equal(o.acceleration, kin.acceleration[i])
         np.testing.assert_array_equal(o.kinematics_cov, kin.cov[i, 6:, 6:])
+        # the twist's covariance travels with it: the hull widens the friction directions
+        np.testing.assert_array_equal(o.twist_cov, kin.cov[i, :6, :6])
+        assert np.trace(o.twist_cov) > 0
         np.testing.assert_array_equal(o.force, forces[i])
         assert o.motion == labels[i]
     # smoothed force: Monte Carlo of a constant force with white noise

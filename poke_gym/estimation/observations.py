@@ -185,7 +185,7 @@ def build_observations(
             omega=kin.omega[i], acceleration=kin.acceleration[i], alpha=kin.alpha[i],
             kinematics_cov=kin.accel_cov[i], contact_point=cp[i], force=force,
             force_cov=fcov, footprint=np.asarray(fp, dtype=np.float64), motion=lab,
-            contact_cov=cc[i], time=float(kin.times[i])))
+            contact_cov=cc[i], time=float(kin.times[i]), twist_cov=kin.twist_cov[i]))
     return out
 
 
