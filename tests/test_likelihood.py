@@ -359,17 +359,31 @@ def test_fallback_path_is_exact(monkeypatch):
         assert d2max[i] == pytest.approx(farthest(verts[i], points[i], cov), rel=1e-9)
 
 
-def test_cone_fallback_path_is_exact(monkeypatch):
+@pytest.mark.parametrize("stage", ["nnls", "piqp"])
+def test_cone_fallback_path_is_exact(monkeypatch, stage):
+    """Capped active set: the unbounded cone goes to the certified NNLS stage first (or, with
+    that stage refusing, to piqp), bounded scales to piqp; answers match clarabel."""
     monkeypatch.setattr(lik, "_MAX_MAJOR", 1)
     calls = _count_piqp(monkeypatch)
+    nnls_calls = []
+    real_nnls = lik.nnls_certified
+
+    def counted_nnls(*args):
+        nnls_calls.append(1)
+        return real_nnls(*args) if stage == "nnls" else None
+
+    monkeypatch.setattr(lik, "nnls_certified", counted_nnls)
     rng = np.random.default_rng(24)
     unit = wrench_batch(rng, 10) / 10.0
     points = 8.0 * unit.mean(axis=1) + rng.normal(size=(10, D)) * 0.3
     cov = random_cov(rng)
     for bounds in [(0.0, np.inf), (5.0, 6.0), (7.0, 7.0)]:
         calls.clear()
+        nnls_calls.clear()
         d2 = cone_mahalanobis(unit, points, cov, scale_bounds=bounds)
-        assert len(calls) >= 5
+        cone = bounds == (0.0, np.inf)
+        assert len(nnls_calls) >= (5 if cone else 0) and (cone or not nnls_calls)
+        assert len(calls) >= (5 if stage == "piqp" or not cone else 0)
         for i in range(10):
             s2 = scale2(unit[i] * max(bounds[1] if np.isfinite(bounds[1]) else 10.0, 1.0),
                         points[i], cov)
@@ -377,6 +391,22 @@ def test_cone_fallback_path_is_exact(monkeypatch):
 
 
 # ----------------------------------------------------------------------------- cone
+
+
+def test_nnls_stage_refuses_a_non_optimal_answer(monkeypatch):
+    """The certified NNLS stage accepts scipy's answer only when the KKT conditions hold."""
+    from poke_gym.belief import qp_fallback
+
+    rng = np.random.default_rng(41)
+    a = rng.normal(size=(40, D))
+    t = rng.normal(size=D) * 3.0
+    x = qp_fallback.nnls_certified(a, t)
+    assert x is not None and x.min() >= 0.0
+    _, res = nnls(a.T, t)
+    assert float(np.sum((x @ a - t) ** 2)) == pytest.approx(res**2, rel=1e-10, abs=1e-12)
+    monkeypatch.setattr(qp_fallback, "nnls", lambda m, b, maxiter=None: (
+        np.full(m.shape[1], 0.01), 0.0))  # feasible but not optimal
+    assert qp_fallback.nnls_certified(a, t) is None
 
 
 def test_cone_default_matches_nnls():

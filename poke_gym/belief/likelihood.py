@@ -29,7 +29,7 @@ from poke_gym.belief.active_set import (
     simplex_nearest,
     whiten,
 )
-from poke_gym.belief.qp_fallback import piqp_nearest
+from poke_gym.belief.qp_fallback import nnls_certified, piqp_nearest
 
 __all__ = ["cone_mahalanobis", "hull_mahalanobis"]
 
@@ -288,7 +288,9 @@ def cone_mahalanobis(
         d2[redo], mu[redo], ok[redo] = res.d2, s[:, None] * res.weights, res.ok
     for i in np.flatnonzero(~ok):
         gens_i, neg_target = _whitened_case(v, p, wt, i, centre=False)
-        mu[i] = piqp_nearest(gens_i, -neg_target, float(lo[i]), float(hi[i]))
+        x = nnls_certified(gens_i, -neg_target) if lo[i] == 0.0 and np.isinf(hi[i]) else None
+        mu[i] = piqp_nearest(gens_i, -neg_target, float(lo[i]), float(hi[i])) if x is None \
+            else x
         d2[i] = float(np.sum((mu[i] @ gens_i + neg_target) ** 2))
     _no_nan(where, d2, mu)
     if not batched:

@@ -9,6 +9,44 @@ from __future__ import annotations
 import numpy as np
 import piqp
 from numpy.typing import NDArray
+from scipy.optimize import nnls
+
+from poke_gym.belief.active_set import LOOSE_ATOL, LOOSE_RTOL
+
+
+def nnls_certified(points: NDArray[np.float64], target: NDArray[np.float64]
+                   ) -> NDArray[np.float64] | None:
+    """Weights of the nearest point of the cone ``{sum_j x_j a_j : x >= 0}`` by scipy's NNLS,
+    or None unless its answer satisfies the optimality (KKT) conditions.
+
+    About 100 times cheaper than :func:`piqp_nearest` for the small problems of the filter
+    (6 rows, up to a few hundred generators), so it is tried first. The answer is accepted
+    only under the same loose tolerances the batched active set certifies with: with the
+    residual ``r = A^T x - t``, every ``a_j . r >= -(LOOSE_RTOL |r| |a_j| + LOOSE_ATOL s2)``
+    (``s2`` the largest squared norm of ``t`` and the ``a_j``), and ``|a_j . r|`` within the
+    same bound wherever ``x_j > 0``.
+
+    Parameters
+    ----------
+    points : (m, d) array, the generators ``a_j`` (whitened units).
+    target : (d,) array, the target point (whitened units).
+
+    Returns
+    -------
+    x : (m,) weights, or None (NNLS did not converge or the conditions fail).
+    """
+    try:
+        x, _ = nnls(points.T, target, maxiter=50 * max(points.shape[0], 1))
+    except RuntimeError:
+        return None
+    r = x @ points - target
+    g = points @ r
+    norms = np.linalg.norm(points, axis=1)
+    s2 = max(float(target @ target), float(np.max(norms ** 2, initial=0.0)))
+    slack = LOOSE_RTOL * np.sqrt(float(r @ r)) * norms + LOOSE_ATOL * s2
+    if np.any(g < -slack) or np.any((x > 0.0) & (np.abs(g) > slack)):
+        return None
+    return np.asarray(x, dtype=np.float64)
 
 
 def piqp_nearest(
