@@ -178,3 +178,37 @@ def test_topple_observations_come_from_flat_instants_of_the_true_stream():
     # gives observations of a visibly tilted object; with it, none above the threshold.
     assert max(true_tilts(ExperimentConfig(tilt_max=10.0, guard=0)), default=0.0) > 3 * limit
     assert all(t <= limit for t in true_tilts(cfg))
+
+
+def test_stationary_instants_carry_no_mass_dependent_covariance():
+    """At rest the accelerations are exactly zero, so the implied wrench's covariance (and the
+    likelihood's normaliser) must not depend on the mass; a moving instant's does. Oracle:
+    the covariance of two particles differing only in mass, from the numpy reference path."""
+    from dataclasses import replace
+
+    from poke_gym.belief.observation import Observation
+    from poke_gym.belief.particles import inertia_matrix
+    from poke_gym.envs.experiment import _inflate
+    from poke_gym.mechanics.newton_euler import implied_table_wrench
+
+    rng = np.random.default_rng(5)
+    base = Observation(
+        position=[0.0, 0.0, 0.05], rotation=np.eye(3), velocity=[0.0, 0.0, 0.0],
+        omega=[0.0, 0.0, 0.0], acceleration=rng.normal(0, 0.05, 3), alpha=rng.normal(0, 1, 3),
+        kinematics_cov=np.eye(6) * 0.3, contact_point=[0.05, 0.0, 0.04], force=[1.0, 0.2, 0.0],
+        force_cov=np.eye(3) * 0.01, footprint=np.array([[-0.05, -0.05], [0.05, -0.05],
+                                                        [0.05, 0.05], [-0.05, 0.05]]),
+        motion="stationary", contact_cov=np.eye(3) * 1e-6)
+    z = np.zeros((2, 11))
+    z[:, 0] = np.log([0.2, 3.0])
+    z[:, 1:4] = [0.01, -0.02, -0.03]
+    z[:, 5:8] = np.log(0.03)
+    cfg = ExperimentConfig()
+    still = _inflate(base, cfg, 5.0)
+    assert not np.any(still.acceleration) and not np.any(still.alpha)
+    assert not np.any(still.kinematics_cov)
+    cov = implied_table_wrench(still, np.exp(z[:, 0]), z[:, 1:4], inertia_matrix(z)).cov
+    np.testing.assert_allclose(cov[0], cov[1], rtol=1e-12, atol=1e-15)
+    moving = _inflate(replace(base, motion="translating", velocity=[0.05, 0.0, 0.0]), cfg, 5.0)
+    cov = implied_table_wrench(moving, np.exp(z[:, 0]), z[:, 1:4], inertia_matrix(z)).cov
+    assert not np.allclose(cov[0], cov[1])

@@ -368,12 +368,19 @@ def _inflate(obs: Observation, cfg: ExperimentConfig, mass_max: float) -> Observ
     new covariance dominates the old one for every particle (sound) and the likelihood's
     normaliser no longer favours light particles.
     """
+    if obs.motion == "stationary":
+        # At rest the accelerations are zero, not estimates: their noise would enter each
+        # particle's wrench covariance as m r x alpha and I alpha, and the likelihood's
+        # normaliser would then favour light particles on data that fits every particle
+        # (measured: 2 delta-l = 36 from 23 stationary instants excluded the true mass).
+        force = obs.force_cov + np.eye(3) * cfg.force_floor ** 2
+        zero = np.zeros(3)
+        return replace(obs, acceleration=zero, alpha=zero, kinematics_cov=np.zeros((6, 6)),
+                       force_cov=0.5 * (force + force.T))
     cov = obs.kinematics_cov
     kin = np.zeros((6, 6))
     kin[3:, 3:] = 2.0 * cov[3:, 3:] + np.eye(3) * cfg.alpha_floor ** 2
-    var = cfg.force_floor ** 2
-    if obs.motion != "stationary":
-        var += (mass_max * cfg.accel_floor) ** 2
+    var = cfg.force_floor ** 2 + (mass_max * cfg.accel_floor) ** 2
     force = obs.force_cov + 2.0 * mass_max ** 2 * cov[:3, :3] + np.eye(3) * var
     return replace(obs, kinematics_cov=kin, force_cov=0.5 * (force + force.T))
 
