@@ -80,3 +80,91 @@ def test_same_seed_same_streams_bitwise():
         assert np.array_equal(getattr(a, name), getattr(b, name)), name
     c = run(6)
     assert not np.array_equal(a.marker_pos[:5], c.marker_pos[:5])
+
+
+def _contact_oracle(model, data, tip_geom, object_geoms):
+    """Tip force on the object and contact point by a plain loop over every contact."""
+    total, pts, weights, out = np.zeros(3), [], [], np.zeros(6)
+    for i in range(data.ncon):
+        con = data.contact[i]
+        g1, g2 = int(con.geom1), int(con.geom2)
+        if tip_geom not in (g1, g2) or not ({g1, g2} & set(int(g) for g in object_geoms)):
+            continue
+        mujoco.mj_contactForce(model, data, i, out)
+        f = con.frame.reshape(3, 3).T @ out[:3]
+        total += f if g1 == tip_geom else -f
+        pts.append(con.pos.copy())
+        weights.append(max(out[0], 1e-12))
+    if not pts:
+        return total, None
+    w = np.asarray(weights)
+    return total, (np.asarray(pts) * w[:, None]).sum(axis=0) / w.sum()
+
+
+def test_recorder_log_matches_a_step_by_step_reading_of_the_simulation():
+    """The buffered log and its once-per-behaviour derived arrays (world-frame omega and
+    alpha, the tip force and contact point) equal what a step-by-step reading of MuJoCo's
+    state gives, bit for bit, through a slide (contact made and broken)."""
+    from poke_gym.sim.behaviours import execute, plan_ray
+    from poke_gym.sim.shapes import quat_to_mat
+
+    world = PokeWorld(calibration_box(0.5), np.random.default_rng(3))
+    m, d, ix = world.model, world.data, world.index
+    rec = Recorder(m, d, ix, where="oracle")
+    want: dict[str, list] = {k: [] for k in ("omega", "alpha", "force", "point", "tip")}
+    touched = [0]
+    step = rec.step
+
+    def reading_step(target):
+        q = d.qpos[ix.obj_qpos + 3:ix.obj_qpos + 7].copy()
+        omega = quat_to_mat(q) @ d.qvel[ix.obj_dof + 3:ix.obj_dof + 6]
+        tip = d.qpos[ix.tip_qpos].copy()
+        force, contact = step(target)
+        f_want, p_want = _contact_oracle(m, d, ix.tip_geom, ix.geoms)
+        assert np.array_equal(force, f_want) and contact == (p_want is not None)
+        touched[0] += contact
+        want["omega"].append(omega)
+        want["alpha"].append(quat_to_mat(q) @ d.qacc[ix.obj_dof + 3:ix.obj_dof + 6])
+        want["force"].append(f_want)
+        want["point"].append(np.full(3, np.nan) if p_want is None else p_want)
+        want["tip"].append(tip)
+        return force, contact
+
+    rec.step = reading_step
+    b = world.behaviours[1]  # a slide
+    ray = plan_ray(b, world.silhouette(), world.config.tip_radius, world.motion)
+    lead = 1.05 * world.config.f_max / world.config.kp
+    assert execute(rec, b, ray, world.motion, m.opt.timestep, lead)
+    got = rec.arrays()
+    assert 100 < touched[0] < rec.n_steps  # contact was made and broken
+    assert len(got["time"]) == rec.n_steps == len(want["omega"])
+    for k, v in want.items():
+        assert np.array_equal(got[k], np.array(v), equal_nan=True), k
+    assert np.array_equal(got["contact"], ~np.isnan(got["point"][:, 0]))
+    assert np.any(got["omega"] != 0) and np.any(got["alpha"] != 0)
+
+
+def test_noisy_quats_rows_are_the_row_by_row_products():
+    from poke_gym.sim.sensors import noisy_quats, rotvec_to_quat
+    from poke_gym.sim.shapes import quat_mul
+
+    rng = np.random.default_rng(8)
+    q = rng.standard_normal((300, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    std = np.array([0.01, 0.02, 0.03])
+    got = noisy_quats(q, std, np.random.default_rng(9))
+    dq = rotvec_to_quat(np.random.default_rng(9).standard_normal((300, 3)) * std)
+    want = np.array([quat_mul(a, b) for a, b in zip(q, dq, strict=True)])
+    want /= np.linalg.norm(want, axis=1, keepdims=True)
+    want = np.where(want[:, :1] < 0, -want, want)
+    assert np.array_equal(got, want)
+
+
+def test_a_non_finite_last_state_is_reported_by_the_log():
+    world = PokeWorld(calibration_box(0.5), np.random.default_rng(0))
+    rec = Recorder(world.model, world.data, world.index, where="last step")
+    for _ in range(5):
+        rec.step(world.home)
+    world.data.qvel[world.index.obj_dof] = np.nan  # as if the last integration blew up
+    with pytest.raises(SimulationUnstable, match="last step"):
+        rec.arrays()

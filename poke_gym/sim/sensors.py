@@ -13,7 +13,7 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from poke_gym.sim.shapes import quat_mul
+from poke_gym.sim.shapes import quat_mul_rows
 
 
 def _std3(name: str, x: object) -> NDArray[np.float64]:
@@ -105,23 +105,26 @@ def noisy_quats(q: NDArray[np.float64], std: NDArray[np.float64], rng: np.random
     """
     q = np.asarray(q, dtype=np.float64)
     dq = rotvec_to_quat(rng.standard_normal((len(q), 3)) * std)
-    out = np.array([quat_mul(a, b) for a, b in zip(q, dq, strict=True)]).reshape(-1, 4)
+    out = quat_mul_rows(q, dq)
     out /= np.linalg.norm(out, axis=1, keepdims=True)
     return np.where(out[:, :1] < 0, -out, out)
 
 
 def tip_contact(model: mujoco.MjModel, data: mujoco.MjData, tip_geom: int,
-                object_geoms: NDArray[np.int64]
+                object_geoms: NDArray[np.int64], object_mask: NDArray[np.bool_] | None = None
                 ) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
     """Total contact force of the tip ON the object, and the mean contact point.
 
-    Sums ``mj_contactForce`` over the tip-object contacts of the last step.
+    Sums ``mj_contactForce`` over the tip-object contacts of the last step (in contact
+    order).
 
     Parameters
     ----------
     model, data : the simulation (after ``mj_step``, the contacts of that step).
     tip_geom : tip geom id.
     object_geoms : (g,) object geom ids.
+    object_mask : optional (ngeom,) bool, True at the object geoms (a precomputed lookup of
+        ``object_geoms``; the recorder passes one to save the work per step).
 
     Returns
     -------
@@ -129,21 +132,29 @@ def tip_contact(model: mujoco.MjModel, data: mujoco.MjData, tip_geom: int,
     point : (3,) world contact position, m (force-weighted mean), or None without contact.
     """
     total = np.zeros(3)
+    if data.ncon == 0:
+        return total, None
+    if object_mask is None:
+        object_mask = np.zeros(model.ngeom, dtype=bool)
+        object_mask[np.asarray(object_geoms, dtype=np.int64)] = True
+    pairs = data.contact.geom  # (ncon, 2)
+    at_tip = pairs == tip_geom
+    if not at_tip.any():  # the usual case: only object-table contacts
+        return total, None
+    other = np.where(at_tip[:, 0], pairs[:, 1], pairs[:, 0])
+    hits = np.flatnonzero(at_tip.any(axis=1) & object_mask[other])
+    if hits.size == 0:
+        return total, None
     pts = []
     weights = []
     out = np.zeros(6)
-    for i in range(data.ncon):
-        con = data.contact[i]
-        g1, g2 = int(con.geom1), int(con.geom2)
-        if tip_geom not in (g1, g2) or not (np.isin(g1, object_geoms) or np.isin(g2, object_geoms)):
-            continue
-        mujoco.mj_contactForce(model, data, i, out)
+    for i in hits:
+        con = data.contact[int(i)]
+        mujoco.mj_contactForce(model, data, int(i), out)
         # Contact frame rows: normal (from geom1 to geom2), then tangents; force acts on geom2.
         f = con.frame.reshape(3, 3).T @ out[:3]
-        total += f if g1 == tip_geom else -f
+        total += f if int(con.geom1) == tip_geom else -f
         pts.append(con.pos.copy())
         weights.append(max(out[0], 1e-12))
-    if not pts:
-        return total, None
     w = np.asarray(weights)
     return total, (np.asarray(pts) * w[:, None]).sum(axis=0) / w.sum()

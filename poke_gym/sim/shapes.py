@@ -35,6 +35,46 @@ def quat_to_mat(q: NDArray[np.float64]) -> NDArray[np.float64]:
     )
 
 
+def quat_to_mats(q: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Rotation matrices of many quaternions at once: ``quat_to_mat`` row by row.
+
+    Parameters
+    ----------
+    q : (n, 4) quaternions (w, x, y, z); each normalised here.
+
+    Returns
+    -------
+    (n, 3, 3) rotation matrices, bit-identical to ``quat_to_mat`` of each row (the norm is
+    taken by the same dot product, the entries by the same expressions).
+    """
+    q = np.asarray(q, dtype=np.float64).reshape(-1, 4)
+    norm = np.sqrt(np.matmul(q[:, None, :], q[:, :, None])[:, 0, 0])
+    w, x, y, z = (q / norm[:, None]).T
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], axis=-1),
+        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], axis=-1),
+        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], axis=-1),
+    ], axis=1)
+
+
+def rotate_rows(rot: NDArray[np.float64], v: NDArray[np.float64],
+                transpose: bool = False) -> NDArray[np.float64]:
+    """``rot[i] @ v[i]`` (or ``rot[i].T @ v[i]``) for every row, as one stacked matmul.
+
+    Parameters
+    ----------
+    rot : (n, 3, 3) matrices.
+    v : (n, 3) vectors.
+    transpose : use the transposed matrices.
+
+    Returns
+    -------
+    (n, 3) a new array (the same bits as the row-by-row products).
+    """
+    r = np.swapaxes(rot, 1, 2) if transpose else rot
+    return np.matmul(r, np.asarray(v, dtype=np.float64)[:, :, None])[:, :, 0]
+
+
 def _circle(radius: float, z: float, n: int) -> NDArray[np.float64]:
     t = np.linspace(0.0, 2 * np.pi, n, endpoint=False)
     return np.column_stack([radius * np.cos(t), radius * np.sin(t), np.full(n, z)])
@@ -124,6 +164,24 @@ def quat_mul(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float
             w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
             w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
         ]
+    )
+
+
+def quat_mul_rows(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Row-wise Hamilton products ``a[i] * b[i]`` of (n, 4) quaternions: (n, 4).
+
+    The same expressions as :func:`quat_mul`, so the same bits row by row.
+    """
+    w1, x1, y1, z1 = np.asarray(a, dtype=np.float64).reshape(-1, 4).T
+    w2, x2, y2, z2 = np.asarray(b, dtype=np.float64).reshape(-1, 4).T
+    return np.stack(
+        [
+            w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
+            w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
+            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
+        ],
+        axis=1,
     )
 
 

@@ -23,7 +23,7 @@ from poke_gym.sim.recorder import Recorder
 from poke_gym.sim.result import BehaviourResult
 from poke_gym.sim.scene import SceneConfig, SceneIndex, build_spec, resting_pose
 from poke_gym.sim.sensors import SensorNoise, add_noise, noisy_quats
-from poke_gym.sim.shapes import quat_to_mat, yaw_quat
+from poke_gym.sim.shapes import quat_to_mats, rotate_rows, yaw_quat
 from poke_gym.sim.truth import object_truth
 
 STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
@@ -32,10 +32,9 @@ STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
 def _to_marker(points: NDArray[np.float64], pos: NDArray[np.float64],
                quat: NDArray[np.float64]) -> NDArray[np.float64]:
     """World points (k, 3) into the marker frames (k poses) of the same instants."""
-    out = np.empty_like(points)
-    for i in range(len(points)):
-        out[i] = quat_to_mat(quat[i]).T @ (points[i] - pos[i])
-    return out
+    if len(points) == 0:
+        return np.empty_like(points)
+    return rotate_rows(quat_to_mats(quat), points - pos, transpose=True)
 
 
 class PokeWorld:
