@@ -507,15 +507,19 @@ def test_failure_inside_maintenance_leaves_belief_untouched(monkeypatch, fail_at
     f.update(obs[0])
     before = _state(f)
     real = filter_module.compute_evidence
+    real_profile = filter_module.profile_log_lik  # what the moves and recovery call
     calls = {"n": 0}
 
-    def failing(*args, **kwargs):
-        calls["n"] += 1
-        if calls["n"] >= fail_at:
-            raise ValueError("injected failure")
-        return real(*args, **kwargs)
+    def failing_with(fn):
+        def failing(*args, **kwargs):
+            calls["n"] += 1
+            if calls["n"] >= fail_at:
+                raise ValueError("injected failure")
+            return fn(*args, **kwargs)
+        return failing
 
-    monkeypatch.setattr(filter_module, "compute_evidence", failing)
+    monkeypatch.setattr(filter_module, "compute_evidence", failing_with(real))
+    monkeypatch.setattr(filter_module, "profile_log_lik", failing_with(real_profile))
     with pytest.raises(ValueError, match="injected"):
         f.update(obs[1])
     assert calls["n"] >= fail_at  # the failure did happen inside the maintenance
@@ -525,6 +529,7 @@ def test_failure_inside_maintenance_leaves_belief_untouched(monkeypatch, fail_at
         f.rejuvenate()
     _assert_same_state(before, _state(f))
     monkeypatch.setattr(filter_module, "compute_evidence", real)
+    monkeypatch.setattr(filter_module, "profile_log_lik", real_profile)
     f.update(obs[1])  # and the belief still works afterwards
     assert len(f.history) == 2
 
@@ -560,6 +565,7 @@ def test_evidence_fallbacks_match_piqp_or_stay_sound(monkeypatch):
     z = box.prior().sample(4, rng)
     obs = _push(box, rng, "translating")
     monkeypatch.setattr(evidence_module, "cone_mahalanobis", gives_up)
+    monkeypatch.setattr(evidence_module, "_fused_cone_d2", lambda *a: None)  # batched: gone
     ev = compute_evidence(obs, z, 0, 1e-2, 0.1)
     for k in range(4):
         d2 = _piqp_d2(ev.vertices[k], ev.wrench[k], ev.cov[k])
@@ -568,3 +574,110 @@ def test_evidence_fallbacks_match_piqp_or_stay_sound(monkeypatch):
     with pytest.warns(RuntimeWarning, match="upper bound"):
         ev = compute_evidence(obs, z, 0, 1e-2, 0.1)
     assert np.array_equal(ev.log_lik_max, ev.log_norm) and np.all(np.isfinite(ev.log_norm))
+
+
+def _general_path_evidence(monkeypatch, obs, z, gen):
+    """compute_evidence with the fused kernel switched off (the path it must reproduce)."""
+    import poke_gym.belief.evidence as evidence_module
+
+    with monkeypatch.context() as m:
+        m.setattr(evidence_module, "_fused_cone_d2", lambda *a: None)
+        m.setattr(evidence_module, "_vertices", evidence_module.wrenches_from_generators)
+        return compute_evidence(obs, z, 0, 1e-2, 0.1, generators=gen)
+
+
+@pytest.mark.parametrize("motion", ["stationary", "translating", "rotating"])
+@pytest.mark.parametrize("certify", [True, False])
+def test_fused_profile_likelihood_is_bit_identical_to_the_general_path(monkeypatch, motion,
+                                                                       certify):
+    """profile_log_lik (vertices formed, whitened and solved in one compiled pass) gives the
+    same bits as compute_evidence through wrenches_from_generators and cone_mahalanobis, and
+    so do compute_evidence's compiled vertices; with the kernel's iteration cap at 1 (no case
+    certified) every case takes the general path."""
+    import poke_gym.belief.evidence as evidence_module
+    import poke_gym.belief.likelihood as likelihood_module
+
+    if not evidence_module._HAVE_JIT:
+        pytest.skip("numba not installed: there is no fused kernel")
+    if not certify:
+        monkeypatch.setattr(likelihood_module, "_MAX_MAJOR", 1)
+    rng = np.random.default_rng(31)
+    box = _box(rng)
+    z = box.prior().sample(200, rng)
+    obs = _push(box, rng, motion)
+    gen = evidence_module.hull_generators(obs)
+    ref = _general_path_evidence(monkeypatch, obs, z, gen)
+    log_lik, d2 = evidence_module.profile_log_lik(obs, z, 1e-2, 0.1, generators=gen)
+    assert np.array_equal(log_lik, ref.log_lik_max) and np.array_equal(d2, ref.d2_min)
+    ev = compute_evidence(obs, z, 0, 1e-2, 0.1, generators=gen)
+    for name in ("d2_min", "normal_force", "log_lik_max", "vertices", "wrench", "cov"):
+        assert np.array_equal(getattr(ev, name), getattr(ref, name)), name
+    assert np.all(np.isfinite(d2)) and np.all(d2 >= 0) and np.any(d2 > 0)
+    for k in range(0, 200, 40):  # and against an independent QP solver
+        want = _piqp_d2(ref.vertices[k], ref.wrench[k], ref.cov[k])
+        assert d2[k] == pytest.approx(want, rel=1e-6, abs=1e-8)
+
+
+@pytest.mark.parametrize("motion", ["stationary", "translating"])
+def test_compiled_gaussian_part_agrees_with_implied_table_wrench(monkeypatch, motion):
+    """The compiled per-particle wrench, covariance and normaliser equal the numpy path
+    (``implied_table_wrench`` + ``slogdet``) to round-off, with contact-point noise and a
+    spinning, accelerating body so that every term of the covariance is exercised."""
+    import dataclasses
+
+    import poke_gym.belief.evidence as evidence_module
+
+    if not evidence_module._HAVE_JIT:
+        pytest.skip("numba not installed: there is no compiled kernel")
+    rng = np.random.default_rng(41)
+    box = _box(rng)
+    z = box.prior().sample(300, rng)
+    obs = _push(box, rng, motion)
+    obs = dataclasses.replace(obs, omega=obs.omega + rng.normal(0, 0.5, 3),
+                              alpha=obs.alpha + rng.normal(0, 2.0, 3),
+                              contact_cov=np.diag(rng.uniform(1e-6, 1e-5, 3)),
+                              kinematics_cov=obs.kinematics_cov + np.diag(
+                                  rng.uniform(1e-3, 1e-2, 6)))
+    fast = evidence_module.gaussian_part(obs, z, 1e-2, 0.1)
+    monkeypatch.setattr(evidence_module, "FUSED_GAUSSIAN", False)
+    slow = evidence_module.gaussian_part(obs, z, 1e-2, 0.1)
+    for name in ("wrench", "cov", "com", "log_norm"):
+        a, b = getattr(fast, name), getattr(slow, name)
+        assert np.allclose(a, b, rtol=1e-11, atol=1e-13 * np.abs(b).max()), name
+    assert not np.array_equal(fast.cov, fast.cov[:1])  # particle-dependent, not broadcast
+
+
+def test_cached_intervals_follow_every_change_of_the_belief(tmp_path, monkeypatch):
+    """interval_array is computed once per belief state, but never served stale: after an
+    update, a recovery, a failed update (state restored) and a save/load it equals a fresh
+    computation by the rule; callers get their own copies."""
+    _, obs, f = _run(52, 32, 3)
+
+    def fresh(filt, level=0.95):
+        return filt.rule.intervals(filt.particles, level, filt.prior.support(), filt._pad())
+
+    before = f.interval_array()
+    out = f.interval_array()
+    out[:] = 0.0  # a caller's copy: the cache is not touched
+    assert np.array_equal(f.interval_array(), before) and np.array_equal(before, fresh(f))
+    for o in obs[:2]:
+        f.update(o)
+        assert np.array_equal(f.interval_array(), fresh(f))
+    assert not np.array_equal(f.interval_array(), before)
+    f.rejuvenate()
+    assert np.array_equal(f.interval_array(), fresh(f))
+    kept = f.interval_array()
+    import poke_gym.belief.filter as filter_module
+
+    def failing(*args, **kwargs):
+        raise ValueError("injected failure")
+
+    with monkeypatch.context() as m:  # an update that fails inside its moves
+        m.setattr(filter_module, "profile_log_lik", failing)
+        with pytest.raises(ValueError, match="injected"):
+            f.update(obs[2])
+    assert np.array_equal(f.interval_array(), kept)
+    f.save(tmp_path / "b.npz")
+    g = BoundedParticleFilter.load(tmp_path / "b.npz", prior=f.prior)
+    assert np.array_equal(g.interval_array(), kept)
+    assert np.array_equal(f.interval_array(0.5), fresh(f, 0.5))

@@ -12,6 +12,12 @@ For ``n`` particles and one :class:`~poke_gym.belief.observation.Observation`:
    (``cone_mahalanobis``, a non-negative least-squares problem), so both the pressure
    distribution and the normal force are profiled out;
    ``log L = -d2 / 2 - 0.5 log det(2 pi Sigma)``.
+
+With numba (a dependency; the numpy paths remain the fallback) steps 1 and 2-3 each run as
+one compiled pass over the particles: :func:`gaussian_part` (the formulas of
+``implied_table_wrench``, log-determinant by Cholesky; equal to round-off, see
+``FUSED_GAUSSIAN``) and :func:`profile_log_lik` (vertices, whitening and the Lawson-Hanson
+kernel without materialising the (n, m, 6) vertices; bit-identical to the numpy route).
 """
 
 from __future__ import annotations
@@ -23,6 +29,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.optimize import nnls
 
+from poke_gym.belief import active_set
+from poke_gym.belief import likelihood as _lik
 from poke_gym.belief.likelihood import cone_mahalanobis, hull_mahalanobis
 from poke_gym.belief.observation import GRAVITY, Observation
 from poke_gym.belief.particles import inertia_matrix
@@ -30,6 +38,17 @@ from poke_gym.belief.rules_base import Evidence
 from poke_gym.mechanics.newton_euler import implied_table_wrench
 from poke_gym.mechanics.rigid import table_velocity_field
 from poke_gym.mechanics.wrench import friction_generators, wrenches_from_generators
+
+try:  # the fused kernels need numba (as the compiled solvers of active_set do)
+    from poke_gym.belief.evidence_jit import (
+        _cone_features_batch,
+        _gaussian_batch,
+        _vertices_batch,
+    )
+
+    _HAVE_JIT = True
+except ImportError:  # pragma: no cover - depends on the environment
+    _HAVE_JIT = False
 
 __all__ = [
     "Gaussian",
@@ -39,6 +58,7 @@ __all__ = [
     "gaussian_part",
     "hull_generators",
     "jitter_floor",
+    "profile_log_lik",
     "velocity_error_bound",
 ]
 
@@ -236,13 +256,41 @@ def gaussian_part(obs: Observation, z: NDArray[np.float64], jitter: float,
     """
     z = np.asarray(z, dtype=np.float64)
     inertia = inertia_matrix(z) if inertia is None else inertia
-    tw = implied_table_wrench(obs, np.exp(z[:, 0]), z[:, 1:4], inertia, gravity=GRAVITY)
-    cov = tw.cov + np.diag(jitter_floor(obs, jitter, length))
+    mass = np.exp(z[:, 0])
+    floor = jitter_floor(obs, jitter, length)
+    if FUSED_GAUSSIAN and _HAVE_JIT and _gaussian_inputs_ok(mass, z, inertia):
+        wrench, cov, com, logdet, ok = _gaussian_batch(
+            mass, np.ascontiguousarray(z[:, 1:4]), np.ascontiguousarray(inertia, dtype=np.float64),
+            *(np.ascontiguousarray(getattr(obs, name), dtype=np.float64) for name in (
+                "rotation", "position", "omega", "alpha", "acceleration", "force",
+                "contact_point", "force_cov", "kinematics_cov", "contact_cov")),
+            float(GRAVITY), floor)
+        if not np.all(ok):
+            raise ValueError("compute_evidence: a wrench covariance is not positive definite")
+        return Gaussian(wrench=wrench, cov=cov, com=com, log_norm=-0.5 * (6 * _LOG_2PI + logdet))
+    tw = implied_table_wrench(obs, mass, z[:, 1:4], inertia, gravity=GRAVITY)
+    cov = tw.cov + np.diag(floor)
     sign, logdet = np.linalg.slogdet(cov)
     if np.any(sign <= 0) or not np.all(np.isfinite(logdet)):
         raise ValueError("compute_evidence: a wrench covariance is not positive definite")
     return Gaussian(wrench=tw.wrench, cov=cov, com=tw.com,
                     log_norm=-0.5 * (6 * _LOG_2PI + logdet))
+
+
+FUSED_GAUSSIAN: bool = True
+"""Whether :func:`gaussian_part` uses the compiled per-particle kernel (with numba) rather
+than ``implied_table_wrench`` plus ``slogdet``: the same formulas (tested to agree to
+round-off), computed per particle in one pass, with the log-determinant from a Cholesky
+factor; about 5x cheaper on the filter's batches. Set False to use the numpy path."""
+
+
+def _gaussian_inputs_ok(mass: NDArray[np.float64], z: NDArray[np.float64],
+                        inertia: NDArray[np.float64]) -> bool:
+    """Whether the compiled kernel may run (else the numpy path raises the usual errors)."""
+    n = z.shape[0]
+    return bool(z.ndim == 2 and z.shape[1] >= 4 and inertia.shape == (n, 3, 3)
+                and np.all(np.isfinite(mass)) and np.all(mass > 0)
+                and np.all(np.isfinite(z[:, 1:4])) and np.all(np.isfinite(inertia)))
 
 
 def compute_evidence(
@@ -277,8 +325,10 @@ def compute_evidence(
     z = np.asarray(z, dtype=np.float64)
     gen = hull_generators(obs) if generators is None else generators
     g = gaussian_part(obs, z, jitter, length) if gaussian is None else gaussian
-    verts = wrenches_from_generators(gen.features, g.com, np.exp(z[:, 4]))
-    d2, normal = _cone_d2(verts, g.wrench, g.cov)
+    mus = np.exp(z[:, 4])
+    verts = _vertices(gen.features, g.com, mus)
+    fused = _fused_cone_d2(gen.features, g.com, mus, g.wrench, g.cov)
+    d2, normal = _cone_d2(verts, g.wrench, g.cov) if fused is None else fused
     loglik = g.log_norm - 0.5 * d2
     if not (np.all(np.isfinite(loglik)) and np.all(np.isfinite(verts))):
         raise ValueError("compute_evidence: non-finite likelihood (check the observation)")
@@ -286,6 +336,110 @@ def compute_evidence(
         wrench=g.wrench, cov=g.cov, vertices=verts, d2_min=d2, normal_force=normal,
         log_norm=g.log_norm, log_lik_max=loglik, motion=obs.motion, index=int(index),
     )
+
+
+def profile_log_lik(
+    obs: Observation,
+    z: NDArray[np.float64],
+    jitter: float,
+    length: float,
+    generators: HullGenerators,
+    gaussian: Gaussian | None = None,
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The profile log-likelihood and squared distance of :func:`compute_evidence` alone.
+
+    The same numbers, bit for bit, as ``compute_evidence(...).log_lik_max`` and ``.d2_min``,
+    without the (n, m, 6) hull vertices: with numba, the vertices of each particle are
+    formed from the generator features, whitened and handed to the Lawson-Hanson kernel in
+    one compiled pass (the same expressions and kernels as ``wrenches_from_generators``,
+    ``cone_mahalanobis`` and its whitener); the cases the kernel does not certify (or that
+    overflow) go to the general path, alone. This is what the filter's Metropolis moves
+    call for every proposal and stored observation.
+
+    Parameters
+    ----------
+    obs : the observation (world frame).
+    z : (n, 11) particle coordinates.
+    jitter, length : see :func:`jitter_floor`.
+    generators : the observation's :func:`hull_generators`.
+    gaussian : the :func:`gaussian_part` for these particles if already computed.
+
+    Returns
+    -------
+    log_lik_max : (n,) profile log-likelihood.
+    d2_min : (n,) squared Mahalanobis distance to the cone (dimensionless).
+
+    Raises
+    ------
+    ValueError
+        As :func:`compute_evidence`.
+    """
+    z = np.asarray(z, dtype=np.float64)
+    g = gaussian_part(obs, z, jitter, length) if gaussian is None else gaussian
+    mus = np.exp(z[:, 4])
+    fused = _fused_cone_d2(generators.features, g.com, mus, g.wrench, g.cov)
+    if fused is None:  # the general path (vertices materialised; piqp for uncertified cases)
+        verts = wrenches_from_generators(generators.features, g.com, mus)
+        d2, _ = _cone_d2(verts, g.wrench, g.cov)
+    else:
+        d2 = fused[0]
+    loglik = g.log_norm - 0.5 * d2
+    if not np.all(np.isfinite(loglik)):
+        raise ValueError("compute_evidence: non-finite likelihood (check the observation)")
+    return loglik, d2
+
+
+def _vertices(features: NDArray[np.float64], com: NDArray[np.float64],
+              mus: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``wrenches_from_generators(features, com, mus)`` (n, m, 6), bit for bit; with numba
+    written row by row by a compiled loop (the same expressions) after the same checks."""
+    if not _HAVE_JIT or features.ndim != 2 or features.shape[1] != 5 or com.ndim != 2 \
+            or com.shape[1] != 3 or mus.shape != (len(com),) \
+            or not (np.all(np.isfinite(features)) and np.all(np.isfinite(com))
+                    and np.all(np.isfinite(mus)) and np.all(mus >= 0.0)):
+        return wrenches_from_generators(features, com, mus)  # (its errors for bad input)
+    return _vertices_batch(np.ascontiguousarray(features, dtype=np.float64),
+                           np.ascontiguousarray(com, dtype=np.float64),
+                           np.ascontiguousarray(mus, dtype=np.float64))
+
+
+def _fused_cone_d2(
+    features: NDArray[np.float64], com: NDArray[np.float64], mus: NDArray[np.float64],
+    point: NDArray[np.float64], cov: NDArray[np.float64],
+) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
+    """``_cone_d2(wrenches_from_generators(features, com, mus), point, cov)`` (squared
+    distances (n,) and normal forces (n,)), bit for bit: one compiled pass, and the general
+    path (``cone_mahalanobis``: certified NNLS or piqp) for the cases the kernel does not
+    certify, as that path treats them case by case. None when ``_cone_d2`` must do the whole
+    batch (no numba, a non-finite input, a covariance the whitener refuses, or a fallback
+    solver failing, after which ``_cone_d2`` redoes every case on its own)."""
+    if not _HAVE_JIT or not active_set.fused_available():
+        return None
+    n = com.shape[0]
+    if cov.shape != (n, 6, 6) or point.shape != (n, 6) or features.shape[1] != 5:
+        return None
+    if not (np.all(np.isfinite(com)) and np.all(np.isfinite(mus)) and np.all(mus >= 0.0)
+            and np.all(np.isfinite(point)) and np.all(np.isfinite(cov))):
+        return None
+    wt, status = active_set.whitener_batch(cov, _lik._SYMMETRY_RTOL, _lik._SINGULAR_RTOL)
+    if np.any(status != 0):
+        return None
+    m = features.shape[0]
+    cap = 3 * m + 20 if _lik._MAX_MAJOR is None else _lik._MAX_MAJOR
+    d2, weights, ok = _cone_features_batch(
+        np.ascontiguousarray(features, dtype=np.float64),
+        np.ascontiguousarray(com, dtype=np.float64), np.ascontiguousarray(mus),
+        np.ascontiguousarray(point, dtype=np.float64), wt, active_set.RTOL, active_set.ATOL,
+        active_set.LOOSE_RTOL, active_set.LOOSE_ATOL, cap, float(_lik._MAX_WHITENED))
+    bad = np.flatnonzero(~ok)
+    if bad.size:  # uncertified (or overflowing) cases: the general path, for them alone
+        verts = wrenches_from_generators(features, com[bad], mus[bad])
+        try:
+            d2[bad], weights[bad] = cone_mahalanobis(verts, point[bad], cov[bad],
+                                                     return_weights=True)
+        except RuntimeError:  # _cone_d2 then redoes the whole batch case by case, as before
+            return None
+    return np.maximum(d2, 0.0), weights.sum(axis=1)
 
 
 def _cone_d2(

@@ -22,7 +22,9 @@ Cost: the observation history is kept (it is small) and every Metropolis proposa
 against all of it, with exact early rejection (a proposal is dropped as soon as an upper bound
 of its target, ``log L_t <= -0.5 log det(2 pi Sigma_t)`` for the observations not yet
 evaluated, falls below its acceptance threshold), the most discriminating observations first.
-Each observation's hull generators are built once and shared by all particles.
+Each observation's hull generators are built once and shared by all particles; the moves
+score through :func:`~poke_gym.belief.evidence.profile_log_lik` (one compiled pass per batch,
+no hull-vertex arrays). The intervals are computed once per belief state.
 
 Degeneracy and recovery: after each update the filter is flagged ``degenerate`` if fewer than
 ``min_unique`` (fraction) of the particles are distinct, the tempering hit ``max_stages``, or
@@ -52,6 +54,7 @@ from poke_gym.belief.evidence import (
     compute_evidence,
     gaussian_part,
     hull_generators,
+    profile_log_lik,
 )
 from poke_gym.belief.filter_options import DEFAULT_OPTIONS, check_options
 from poke_gym.belief.likelihood_rule import LikelihoodRule
@@ -135,6 +138,7 @@ class BoundedParticleFilter:
         self._stats: dict[str, float] = {"stages": 0.0, "moves": 0.0, "acceptance": float("nan"),
                                          "recoveries": 0.0, "cap_hit": 0.0}
         self.degenerate = False
+        self._interval_cache: dict[float, NDArray[np.float64]] = {}
 
     # ------------------------------------------------------------------ properties
     @property
@@ -222,6 +226,7 @@ class BoundedParticleFilter:
         except BaseException:
             self._restore(snapshot)
             raise
+        self._interval_cache = {}  # the belief changed
         return ev
 
     def rejuvenate(self) -> None:
@@ -245,6 +250,7 @@ class BoundedParticleFilter:
         except BaseException:
             self._restore(snapshot)
             raise
+        self._interval_cache = {}  # the belief changed
 
     def _rejuvenate(self) -> None:
         """The body of :meth:`rejuvenate` (not transactional on its own)."""
@@ -271,8 +277,7 @@ class BoundedParticleFilter:
         """(k, T) profile log-likelihood of each stored observation for particles ``z``."""
         out = np.empty((z.shape[0], len(self._history)))
         for t, obs in enumerate(self._history):
-            out[:, t] = compute_evidence(obs, z, t, *self._ev_args(),
-                                         generators=self._gens[t]).log_lik_max
+            out[:, t] = profile_log_lik(obs, z, *self._ev_args(), generators=self._gens[t])[0]
         return out
 
     def _temper(self, w0: NDArray[np.float64], w1: NDArray[np.float64]) -> None:
@@ -379,10 +384,10 @@ class BoundedParticleFilter:
             g = gauss[t]
             sub = Gaussian(wrench=g.wrench[rows], cov=g.cov[rows], com=g.com[rows],
                            log_norm=g.log_norm[rows])
-            ev = compute_evidence(self._history[t], zv[rows], int(t), *self._ev_args(),
-                                  generators=self._gens[t], gaussian=sub)
-            per[rows, t] = ev.log_lik_max
-            bound[rows] -= 0.5 * w[t] * ev.d2_min
+            loglik, d2 = profile_log_lik(self._history[t], zv[rows], *self._ev_args(),
+                                         generators=self._gens[t], gaussian=sub)
+            per[rows, t] = loglik
+            bound[rows] -= 0.5 * w[t] * d2
             alive[rows] = bound[rows] > thr[rows]
         return per, alive
 
@@ -429,10 +434,18 @@ class BoundedParticleFilter:
         return float(self.options["pad_factor"]) * std
 
     def interval_array(self, level: float = 0.95) -> NDArray[np.float64]:
-        """(11, 2) credal intervals in ``PARAMETER_NAMES`` order (physical units)."""
+        """(11, 2) credal intervals in ``PARAMETER_NAMES`` order (physical units).
+
+        Computed once per belief state and level (the env reads them several times a step);
+        every call returns a new array.
+        """
         if not 0.0 < float(level) < 1.0:
             raise ValueError(f"level must be in (0, 1), got {level}")
-        return self._rule.intervals(self.particles, float(level), self._support, self._pad())
+        key = float(level)
+        cache = self.__dict__.setdefault("_interval_cache", {})  # (pickles made before it)
+        if key not in cache:
+            cache[key] = self._rule.intervals(self.particles, key, self._support, self._pad())
+        return cache[key].copy()
 
     def intervals(self, level: float = 0.95) -> dict[str, tuple[float, float]]:
         """Per-parameter credal intervals ``{name: (lo, hi)}`` in ``PARAMETER_NAMES`` order."""
@@ -476,6 +489,7 @@ class BoundedParticleFilter:
         }
 
     def _restore(self, s: dict[str, Any]) -> None:
+        self._interval_cache = {}
         self._z, self._logw, self._per_obs = s["z"], s["logw"], s["per_obs"]
         self._history, self._gens = s["history"], s["gens"]
         self._rule.reset(self._n)
@@ -583,6 +597,7 @@ class BoundedParticleFilter:
                                     if key.startswith("rule__")})
         self._stats = {k2: float(v) for k2, v in meta["stats"].items()}
         self.degenerate = bool(meta["degenerate"])
+        self._interval_cache = {}
 
 
 def _check_loaded(z: NDArray[Any], logw: NDArray[Any], per_obs: NDArray[Any], t: int) -> None:
