@@ -12,6 +12,11 @@ behaviour (``PokeWorld.run_behaviour``: MuJoCo plus its per-step recording and c
 filter updates and the rest. Then env steps per second with
 ``--small`` particles (the setting PPO trains with) are printed, together with the same
 ratio.
+
+Both clocks are reported: wall time (``time.perf_counter``) and the process's CPU time
+(``time.process_time``). Everything measured runs on one thread, so on a shared machine the
+CPU-time ratio is the steadier figure (wall time also counts the time other processes held
+the core); on an idle machine the two agree.
 """
 
 from __future__ import annotations
@@ -29,51 +34,59 @@ ACTIONS = (3, 28, 12, 40, 30, 5, 21, 44, 9, 33)
 STATE = mujoco.mjtState.mjSTATE_FULLPHYSICS
 
 
+def _clock() -> np.ndarray:
+    """(wall, cpu) seconds now."""
+    return np.array([time.perf_counter(), time.process_time()])
+
+
 def bare_replay(env: UnknownObjectPokeEnv, controls: np.ndarray, initial: np.ndarray,
-                warm: np.ndarray) -> float:
-    """Seconds for a plain ``mj_step`` loop replaying ``controls`` (T, 3) from ``initial``."""
+                warm: np.ndarray) -> np.ndarray:
+    """(wall, cpu) seconds of a plain ``mj_step`` loop replaying ``controls`` (T, 3) from
+    ``initial``."""
     world = env.world
     model = world.model
     data = mujoco.MjData(model)
     mujoco.mj_setState(model, data, initial, STATE)
     data.qacc_warmstart[:] = warm
-    t0 = time.perf_counter()
+    t0 = _clock()
     for u in controls:
         data.ctrl[:] = u
         mujoco.mj_step(model, data)
-    return time.perf_counter() - t0
+    return _clock() - t0
 
 
-def measure(particles: int, steps: int, seed: int) -> tuple[float, float, int, dict]:
-    """(env seconds, bare seconds, experiments, seconds per part) over ``steps`` experiments."""
+def measure(particles: int, steps: int, seed: int
+            ) -> tuple[np.ndarray, np.ndarray, int, dict[str, np.ndarray]]:
+    """(env seconds, bare seconds, experiments, seconds per part) over ``steps`` experiments;
+    every time a (wall, cpu) pair."""
     env = UnknownObjectPokeEnv(n_particles=particles, budget=steps + 1)
     env.reset(seed=seed)
     env.step(ACTIONS[0])  # warm-up: first-call compilation is not a step's cost
-    env_t, bare_t, n = 0.0, 0.0, 0
+    env_t, bare_t, n = np.zeros(2), np.zeros(2), 0
     captured: list = []
-    parts = {"behaviour": 0.0, "filter": 0.0}
+    parts = {"behaviour": np.zeros(2), "filter": np.zeros(2)}
     run, update = env.world.run_behaviour, env.filter.update
 
     def recording(index: int):
-        t = time.perf_counter()
+        t = _clock()
         res = run(index)
-        parts["behaviour"] += time.perf_counter() - t
+        parts["behaviour"] += _clock() - t
         captured.append(res)
         return res
 
     def timed_update(obs):
-        t = time.perf_counter()
+        t = _clock()
         out = update(obs)
-        parts["filter"] += time.perf_counter() - t
+        parts["filter"] += _clock() - t
         return out
 
     env.world.run_behaviour = recording
     env.filter.update = timed_update
     for a in ACTIONS[1:steps + 1]:
         captured.clear()
-        t0 = time.perf_counter()
+        t0 = _clock()
         _, _, te, tr, _ = env.step(a)
-        env_t += time.perf_counter() - t0
+        env_t += _clock() - t0
         res = captured[0]
         bare_t += bare_replay(env, res.controls, res.initial_state, res.initial_warmstart)
         n += 1
@@ -93,10 +106,12 @@ def main(argv: list[str] | None = None) -> None:
     a = p.parse_args(argv)
     for label, n in (("large", a.particles), ("small", a.small)):
         env_t, bare_t, k, parts = measure(n, a.steps, a.seed)
-        print(f"{label}: {n} particles, {k} experiments: env step {env_t / k:.3f} s, bare "
-              f"MuJoCo {bare_t / k:.3f} s, ratio {env_t / bare_t:.1f}x (target <= 10x), "
-              f"{k / env_t:.2f} env steps/s")
-        print("   per step: " + ", ".join(f"{key} {v / k:.3f} s" for key, v in parts.items()))
+        for i, clock in enumerate(("wall", "cpu")):
+            print(f"{label} ({clock}): {n} particles, {k} experiments: env step "
+                  f"{env_t[i] / k:.3f} s, bare MuJoCo {bare_t[i] / k:.4f} s, ratio "
+                  f"{env_t[i] / bare_t[i]:.1f}x (target <= 10x), {k / env_t[i]:.2f} env steps/s")
+            print("   per step: " + ", ".join(f"{key} {v[i] / k:.3f} s"
+                                              for key, v in parts.items()))
 
 
 if __name__ == "__main__":

@@ -87,11 +87,11 @@ class StudySettings:
     side_distance : their horizontal distance from the object's silhouette centre, m.
     depth_inner : also add the cameras' object hit points to the inner bound, not only the
         tip contacts and the tracked point (on by default, as in the environment, whose
-        overhead views add their hit points to the inner bound too). Each hit depth gets Gaussian noise
-        ``depth_noise`` along its ray (a depth camera's error); the hull of the noisy points
-        is then eroded by ``depth_pad_sigmas * depth_noise`` (every facet moved inward), which
-        keeps it inside the hull of the true hit points whenever no error exceeds that pad:
-        support h_noisy(u) <= h_true(u) + pad for every direction u.
+        overhead views add their hit points to the inner bound too). Each hit depth gets
+        Gaussian noise ``depth_noise`` along its ray (a depth camera's error); the hull of
+        the noisy points is then eroded by ``depth_pad_sigmas * depth_noise`` (every facet
+        moved inward), which keeps it inside the hull of the true hit points whenever no
+        error exceeds that pad: support h_noisy(u) <= h_true(u) + pad for every direction u.
     depth_noise : standard deviation of the depth error, m.
     depth_pad_sigmas : inward pad of the depth hull, in standard deviations.
     free_space : apply the tip's free space (off by default: once its octree reached 2 mm
