@@ -191,15 +191,18 @@ def test_user_object_truth_is_analytic():
 
 def test_truth_inside_intervals_after_a_few_experiments():
     """A short episode: the belief learns and keeps the simulator's truth (coverage spot check;
-    the 30-episode study is benchmarks/env_coverage.py)."""
+    the 30-episode study is benchmarks/env_coverage.py). Seed 4's object slides under these
+    pushes (translating and rotating instants); on seed 0's the three slides only give
+    stationary instants, which bound m mu from below but identify neither alone."""
     env = _make(n_particles=64, budget=3, object_family=None)
-    env.reset(seed=0)
+    env.reset(seed=4)
     for a in (1, 7, 13):  # slides from three directions
         *_, info = env.step(a)
     truth, iv = info["truth"], info["intervals"]
     for name in ("mass", "mu", "com_x", "com_y", "com_z"):
         assert iv[name][0] <= truth[name] <= iv[name][1], name
-    assert info["n_observations"] > 0
+    motions = {o.motion for o in env.unwrapped.filter.history}
+    assert {"translating", "rotating"} <= motions
     assert min(info["width_ratios"][k] for k in ("mass", "mu", "com_x", "com_y")) < 0.8
 
 
