@@ -543,6 +543,12 @@ def test_fit_log_end_to_end(tmp_path: Path) -> None:
     assert (tmp_path / "fit.png").stat().st_size > 1000
     off = saved["outline_offset"]
     assert off["n_contacts"] > 3 and off["residual_std"] < 2e-3
+    for key in ("com_x", "com_y"):  # the interval holds the ranges it is built from
+        b = saved["width_budget"][key]
+        lo, hi = saved["intervals"][key]
+        assert lo <= b["region_range"][0] <= b["wilks_range"][0] <= b["wilks_range"][1]
+        assert b["wilks_range"][1] <= b["region_range"][1] <= hi
+        assert min(b["padding"]) >= 0.0
 
 
 def test_disagreements_found_by_overlap() -> None:

@@ -13,6 +13,8 @@ one more over each push alone. Printed and written to OUT.json:
 - ``"pushes"``: per push its observations, its own intervals, or why it was skipped;
 - ``"disagree"``: pairs of pushes whose friction (or COM) intervals do not overlap;
 - ``"truth_proxy"``: the outline's area centroid (the COM of a uniform plate);
+- ``"width_budget"``: per COM coordinate, the ranges of the Wilks region's particles and of
+  the rule's larger region, and the padding added outside it;
 - a PNG (``--png``, default OUT.png) of the outline, the pushes' contacts and the COM's
   credal region.
 
@@ -31,6 +33,7 @@ from pathlib import Path
 import numpy as np
 from matplotlib.path import Path as MplPath
 from numpy.typing import NDArray
+from scipy.stats import chi2
 
 from poke_gym import PARAMETER_NAMES
 from poke_gym.belief.filter import BoundedParticleFilter
@@ -135,6 +138,29 @@ def summarise(filt: BoundedParticleFilter, mass_known: bool,
     return iv, com
 
 
+def width_budget(filt: BoundedParticleFilter, iv: dict[str, list[float]],
+                 level: float) -> dict[str, dict[str, list[float] | int]]:
+    """What makes up each COM interval, m: the range of the particles in the
+    likelihood-ratio (Wilks, 1 degree of freedom) region, the range of those in the rule's
+    larger region (``region_dof`` degrees of freedom), and the padding the interval adds
+    outside that range (lower side, upper side; smaller where the prior's support clips)."""
+    ll = filt.log_lik
+    names = list(PARAMETER_NAMES)
+    dof = int(getattr(filt.rule, "region_dof", 1))
+    out: dict[str, dict[str, list[float] | int]] = {}
+    for key in ("com_x", "com_y"):
+        v = filt.particles[:, names.index(key)]
+        rec: dict[str, list[float] | int] = {}
+        for tag, k in (("wilks", 1), ("region", dof)):
+            m = ll >= ll.max() - 0.5 * float(chi2.ppf(level, df=k))
+            rec[f"{tag}_range"] = [float(v[m].min()), float(v[m].max())]
+            rec[f"{tag}_particles"] = int(m.sum())
+        lo, hi = rec["region_range"]
+        rec["padding"] = [float(lo - iv[key][0]), float(iv[key][1] - hi)]
+        out[key] = rec
+    return out
+
+
 def outline_offset(pushes: list[Push], plate: PlateSpec, config: LiftConfig) -> dict:
     """The outline's shift in the object_pose frame measured from the tip contacts
     (``fit_outline_offset`` over the eligible instants of every fitted push), in m; None
@@ -231,7 +257,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                          "centre moved by the tip radius along the force (force)")
     ap.add_argument("--force-rel-std", type=float, default=LiftConfig.force_rel_std,
                     help="relative force error for friction varying within and between "
-                         "pushes (one mu is fitted for all of them)")
+                         "pushes (one mu is fitted for all of them), along the force")
+    ap.add_argument("--force-perp-rel-std", type=float, default=None,
+                    help="relative force error across the force's direction (default: the "
+                         "same as --force-rel-std, an isotropic error)")
     ap.add_argument("--verbose", action="store_true", help="print every joint update")
     return ap.parse_args(argv)
 
@@ -245,7 +274,8 @@ def main(argv: list[str] | None = None) -> dict:
     plate = PlateSpec(load_outline(args.outline, np.deg2rad(args.outline_yaw)),
                       thickness=args.thickness, tip_height=tip_h)
     cfg = LiftConfig(n_instants=args.instants, contact_model=args.contact_model,
-                     force_rel_std=args.force_rel_std)
+                     force_rel_std=args.force_rel_std,
+                     force_perp_rel_std=args.force_perp_rel_std)
     prior = build_prior(plate, args.mass)
     pushes = load_pushes(sorted(args.files), plate, cfg)
     all_obs = [o for p in pushes for o in p.obs]
@@ -280,6 +310,7 @@ def main(argv: list[str] | None = None) -> dict:
         "level": args.level,
         "truth_proxy": {"centroid": centroid.tolist(), "com_z": plate.com_z},
         "outline_offset": outline_offset(pushes, plate, cfg),
+        "width_budget": width_budget(filt, iv, args.level),
         "pushes": records,
         "disagree": disagreements(per_push, fric),
         "skipped_updates": skipped,

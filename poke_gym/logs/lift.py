@@ -124,7 +124,13 @@ class LiftConfig:
         while near-translational pushes of one object imply mu differing by 15 to 40
         percent, i.e. about +-20 percent around a common value; the table's friction wrench
         scales with it, which a relative error of the tip force, whose moment follows it,
-        covers).
+        covers). It acts along the force (a friction level scales the force, not its
+        direction).
+    force_perp_rel_std : relative standard deviation across the force's direction (and on
+        the vertical force); None (default) = ``force_rel_std``, an isotropic term. At a rim
+        contact it is also the yaw moment's error about the COM (about this times |f| R);
+        the translating hex pushes need a per-push moment error of 3 mm |f| or more, which
+        0.1 does not cover once five instants average it down (docs/real_data.md).
     contact_angle : largest angle between the force and the contact normal, rad (the MIT
         pushes stay within 20 degrees): bounds the error of the contact point.
     fz_rel_std : standard deviation of the unmeasured vertical tip force, relative to |f|.
@@ -143,6 +149,7 @@ class LiftConfig:
     translate_ratio: float = 0.05
     rotate_ratio: float = 0.15
     force_rel_std: float = 0.2
+    force_perp_rel_std: float | None = None
     contact_angle: float = np.deg2rad(20.0)
     fz_rel_std: float = 0.1
     contact_model: str = "normal"
@@ -157,10 +164,16 @@ class LiftConfig:
         if not 0.0 <= self.translate_ratio <= self.rotate_ratio:
             raise ValueError("LiftConfig: need 0 <= translate_ratio <= rotate_ratio")
         for name in ("min_force", "tip_moving", "object_moving", "settle", "force_rel_std",
-                     "contact_angle", "fz_rel_std"):
+                     "contact_angle", "fz_rel_std", "perp_rel_std"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0.0):
                 raise ValueError(f"LiftConfig.{name}: must be finite and >= 0, got {v}")
+
+    @property
+    def perp_rel_std(self) -> float:
+        """Relative force error across the force's direction (``force_perp_rel_std``, or
+        ``force_rel_std`` when that is None)."""
+        return self.force_rel_std if self.force_perp_rel_std is None else self.force_perp_rel_std
 
     @property
     def edge_time(self) -> float:
@@ -299,16 +312,22 @@ def _observation(
         contact_xy = kin.tip[i] + plate.tip_radius * u
     contact = np.array([*contact_xy, plate.tip_height])
 
-    var_f = (cfg.force_rel_std * fn) ** 2
+    # friction's level scales the force along itself (var_along); var_perp is across it
+    var_along = (cfg.force_rel_std * fn) ** 2
+    var_perp = (cfg.perp_rel_std * fn) ** 2
+    var_rot = 0.0
     if motion == "translating":
         ratio = abs(wz) * plate.radius / max(float(np.hypot(vx, vy)), 1e-12)
-        var_f += (ratio * fn) ** 2
+        var_rot = (ratio * fn) ** 2
     # the smoothed force's noise: the residual (an upper bound of the white sensor noise, as
     # it also holds the oscillation the smoother removes) through the smoother's gain
     noise = kin.gain[0, i] ** 2 * force_res
+    w = np.array([-u[1], u[0]])
     force_cov = np.zeros((3, 3))
-    force_cov[:2, :2] = noise + var_f * np.eye(2)
-    force_cov[2, 2] = float(np.trace(noise)) / 2 + var_f + (cfg.fz_rel_std * fn) ** 2
+    force_cov[:2, :2] = (noise + var_along * np.outer(u, u) + var_perp * np.outer(w, w)
+                         + var_rot * np.eye(2))
+    force_cov[2, 2] = (float(np.trace(noise)) / 2 + var_perp + var_rot
+                       + (cfg.fz_rel_std * fn) ** 2)
 
     g2 = kin.gain[2, i]
     floor = 1e-8

@@ -4,8 +4,9 @@
 reports the refused ones and why, and per accepted push: the force-to-weight ratio at
 near-translational instants (the friction coefficient such a push implies, given the
 object's mass from the dataset paper), the tip centre's distance outside the outline with and
-without the outline's rotation, the static preload, and the frequency and amplitude of the
-force oscillation.
+without the outline's rotation, the static preload, the frequency and amplitude of the
+force oscillation, and, at nearly translating instants, where the force's line of action
+passes the outline's centroid.
 """
 
 from __future__ import annotations
@@ -22,7 +23,12 @@ from poke_gym.logs.align import align_push
 from poke_gym.logs.kinematics import PushKinematics, push_kinematics
 from poke_gym.logs.lift import LiftConfig, PlateSpec, eligible_instants, motion_labels
 from poke_gym.logs.mit_push import load_outline, read_push
-from poke_gym.logs.planar import signed_distance, to_body
+from poke_gym.logs.planar import (
+    nearest_boundary_point,
+    polygon_area_centroid,
+    signed_distance,
+    to_body,
+)
 
 PAPER_MASS: dict[str, float] = {"rect1": 0.837, "hex": 0.983, "ellip1": 0.894, "ellip3": 1.334}
 """Masses of the MIT dataset's objects, kg (the dataset paper's table)."""
@@ -53,13 +59,49 @@ def _oscillation(kin: PushKinematics, idx: NDArray[np.int64]) -> tuple[float, fl
     return f_peak, float(np.sqrt(2.0 * (r**2).sum(axis=1).mean()))
 
 
+def line_of_action(kin: PushKinematics, idx: NDArray[np.int64],
+                   outline: NDArray[np.float64]) -> tuple[NDArray[np.float64],
+                                                          NDArray[np.float64]]:
+    """The tip force's line of action at instants ``idx``, body frame.
+
+    Parameters
+    ----------
+    kin : smoothed push.
+    idx : instants.
+    outline : (K, 2) outline in the body frame, m.
+
+    Returns
+    -------
+    offset : (k,) signed distance of the outline's area centroid from the line through the
+        contact (the outline point nearest the tip centre) along the force, m; positive when
+        the centroid lies to the left of the force's direction.
+    angle : (k,) direction of the force in the body frame, rad.
+    """
+    _, cen = polygon_area_centroid(outline)
+    off, ang = np.empty(idx.size), np.empty(idx.size)
+    for k, i in enumerate(idx):
+        p = nearest_boundary_point(to_body(kin.tip[i : i + 1], kin.pose[i]), outline)[0]
+        c, s = np.cos(kin.pose[i, 2]), np.sin(kin.pose[i, 2])
+        f = np.array([c * kin.force[i, 0] + s * kin.force[i, 1],
+                      -s * kin.force[i, 0] + c * kin.force[i, 1]])
+        u = f / np.linalg.norm(f)
+        d = cen - p
+        off[k] = u[0] * d[1] - u[1] * d[0]
+        ang[k] = np.arctan2(u[1], u[0])
+    return off, ang
+
+
 def survey_push(path: Path, obj_dir: Path, config: LiftConfig | None = None,
-                near_translation: float = 0.15) -> dict:
+                near_translation: float = 0.15, line_translation: float = 0.1) -> dict:
     """Figures of one push file (``{"file", "status", ...}``; never raises on bad data).
 
     Instants count as near-translational when |omega| * R < ``near_translation`` * |v|
     (R the footprint radius), i.e. friction directions over the footprint differ by less
-    than about ``near_translation`` rad.
+    than about ``near_translation`` rad. Where |omega| * R < ``line_translation`` * |v| at
+    5 instants or more, the push also reports where the force's line of action passes the
+    outline's centroid (``line_of_action``; in quasi-static translation with a uniform
+    friction coefficient it passes the centre of pressure, within c_z |f| / N of the COM
+    along the force).
     """
     cfg = config or LiftConfig()
     try:
@@ -88,6 +130,13 @@ def survey_push(path: Path, obj_dir: Path, config: LiftConfig | None = None,
             out["force_weight_ratio"] = float(np.median(ratio[near]))
         # |tip force| <= mu N in quasi-static sliding: a lower bound on mu per push
         out["mu_lower_bound"] = float(ratio[idx].max())
+        line = idx[spin[idx] < line_translation]
+        if line.size >= 5:
+            off, ang = line_of_action(kin, line, outline)
+            out["line_instants"] = int(line.size)
+            out["line_offset_mm"] = 1e3 * float(np.median(off))
+            out["line_offset_range_mm"] = [1e3 * float(off.min()), 1e3 * float(off.max())]
+            out["line_angle_deg"] = float(np.degrees(np.median(ang)))
     out["tip_outside_mm"] = 1e3 * _tip_distance(kin, idx, outline)
     out["tip_outside_unrotated_mm"] = 1e3 * _tip_distance(
         kin, idx, load_outline(obj_dir / f"{shape}_ext.npy", 0.0))
@@ -127,7 +176,7 @@ def main(argv: list[str] | None = None) -> None:
             keys = ("v_mm_s", "angle_rad", "instants", "near_translational_instants",
                     "force_weight_ratio", "mu_lower_bound", "tip_outside_mm",
                     "tip_outside_unrotated_mm", "oscillation_hz", "oscillation_amp_N",
-                    "preload_N")
+                    "preload_N", "line_offset_mm", "line_angle_deg")
             vals = " ".join(f"{k}={r[k]:.3g}" for k in keys if k in r)
             print(f"{r['status']:10s} {r['shape']:7s} {vals}")
     summary = summarise(rows)
