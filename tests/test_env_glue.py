@@ -207,6 +207,9 @@ def test_stationary_instants_carry_no_mass_dependent_covariance():
     still = _inflate(base, cfg, 5.0)
     assert not np.any(still.acceleration) and not np.any(still.alpha)
     assert not np.any(still.kinematics_cov)
+    # the acceleration's error stays covered, on the force and the same for every particle
+    floor = (5.0 * cfg.accel_floor) ** 2 + cfg.force_floor ** 2 + 2 * 25.0 * 0.3
+    np.testing.assert_allclose(np.diag(still.force_cov - base.force_cov), floor, rtol=1e-12)
     cov = implied_table_wrench(still, np.exp(z[:, 0]), z[:, 1:4], inertia_matrix(z)).cov
     np.testing.assert_allclose(cov[0], cov[1], rtol=1e-12, atol=1e-15)
     moving = _inflate(replace(base, motion="translating", velocity=[0.05, 0.0, 0.0]), cfg, 5.0)

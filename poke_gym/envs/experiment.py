@@ -49,10 +49,11 @@ class ExperimentConfig:
         observation: the simulated contacts vibrate faster than the fit window resolves and
         the fit's bias is not in its covariance (single-instant errors up to ~0.1 m/s^2 were
         measured), so observations are made less certain (wider: sound). The linear one is
-        added to the *force* covariance as ``(mass_max * accel_floor)^2`` for moving instants
-        (a parameter-independent, conservative stand-in for ``m^2 accel_floor^2``: a
+        added to the *force* covariance as ``(mass_max * accel_floor)^2`` (a
+        parameter-independent, conservative stand-in for ``m^2 accel_floor^2``: a
         particle-dependent covariance would make the likelihood's normaliser favour light
-        particles, measured to exclude the true mass after ~50 observations).
+        particles, measured to exclude the true mass after ~50 observations); the angular one
+        enters moving instants only (see ``_inflate``).
     motions : motion cases turned into observations; ``"pivoting"`` is left out by default
         (measured: its instants excluded the true parameters in simulated topples, see
         docs/env.md). Leaving data out is sound (the belief stays wider).
@@ -362,21 +363,30 @@ def _untilted(rot: NDArray[np.float64], labels: list[str | None], tilt: float,
 def _inflate(obs: Observation, cfg: ExperimentConfig, mass_max: float) -> Observation:
     """The observation with a parameter-independent covariance and the model-error floors.
 
-    The linear acceleration's covariance ``A`` enters the implied wrench as ``m^2 A``, which
-    depends on the particle; it is replaced by the larger ``2 mass_max^2 A`` on the force (and
-    the angular block ``B`` by ``2 B``: ``[[A, C], [C^T, B]] <= [[2A, 0], [0, 2B]]``), so the
-    new covariance dominates the old one for every particle (sound) and the likelihood's
-    normaliser no longer favours light particles.
+    Moving instants: the linear acceleration's covariance ``A`` enters the implied wrench as
+    ``m^2 A``, which depends on the particle; it is replaced by the larger ``2 mass_max^2 A``
+    on the force (and the angular block ``B`` by ``2 B``: ``[[A, C], [C^T, B]] <= [[2A, 0],
+    [0, 2B]]``), so the new covariance dominates the old one for every particle (sound) and
+    the likelihood's normaliser no longer favours light particles through it.
+
+    Stationary instants: the accelerations are set to zero (what the label asserts) and the
+    kinematics covariance is dropped; the linear acceleration's error (the estimate's ``A``
+    and the model-error floor ``accel_floor``: window-averaged true accelerations of selected
+    stationary instants reach 0.2 m/s^2 in the simulator) goes onto the force as
+    ``2 mass_max^2 A + (mass_max accel_floor)^2``, the same for every particle. The angular
+    block is dropped: through ``m r x alpha`` and ``I alpha`` it made each particle's
+    covariance depend on its mass and COM, and on data that fits every particle (d2 = 0 inside
+    the hull) the normaliser then favoured light particles (measured, seed 3: 2 delta-l = 36
+    from 23 stationary instants excluded the true mass). ``I alpha`` at rest (<= 0.7 rad/s^2
+    measured, ~0.005 N m) is left to the jitter floor.
     """
     if obs.motion == "stationary":
-        # At rest the accelerations are zero, not estimates: their noise would enter each
-        # particle's wrench covariance as m r x alpha and I alpha, and the likelihood's
-        # normaliser would then favour light particles on data that fits every particle
-        # (measured: 2 delta-l = 36 from 23 stationary instants excluded the true mass).
-        force = obs.force_cov + np.eye(3) * cfg.force_floor ** 2
+        cov = obs.kinematics_cov
+        var = cfg.force_floor ** 2 + (mass_max * cfg.accel_floor) ** 2
+        force = obs.force_cov + 2.0 * mass_max ** 2 * cov[:3, :3] + np.eye(3) * var
         zero = np.zeros(3)
-        return replace(obs, acceleration=zero, alpha=zero, kinematics_cov=np.zeros((6, 6)),
-                       force_cov=0.5 * (force + force.T))
+        return replace(obs, velocity=zero, omega=zero, acceleration=zero, alpha=zero,
+                       kinematics_cov=np.zeros((6, 6)), force_cov=0.5 * (force + force.T))
     cov = obs.kinematics_cov
     kin = np.zeros((6, 6))
     kin[3:, 3:] = 2.0 * cov[3:, 3:] + np.eye(3) * cfg.alpha_floor ** 2
