@@ -570,7 +570,7 @@ def test_evidence_fallbacks_match_piqp_or_stay_sound(monkeypatch):
     for k in range(4):
         d2 = _piqp_d2(ev.vertices[k], ev.wrench[k], ev.cov[k])
         assert ev.d2_min[k] == pytest.approx(d2, rel=1e-6, abs=1e-8)
-    monkeypatch.setattr(evidence_module, "nnls", gives_up)
+    monkeypatch.setattr(evidence_module, "nnls_certified", lambda *a: None)  # refused / failed
     with pytest.warns(RuntimeWarning, match="upper bound"):
         ev = compute_evidence(obs, z, 0, 1e-2, 0.1)
     assert np.array_equal(ev.log_lik_max, ev.log_norm) and np.all(np.isfinite(ev.log_norm))

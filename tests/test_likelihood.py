@@ -393,20 +393,29 @@ def test_cone_fallback_path_is_exact(monkeypatch, stage):
 # ----------------------------------------------------------------------------- cone
 
 
-def test_nnls_stage_refuses_a_non_optimal_answer(monkeypatch):
-    """The certified NNLS stage accepts scipy's answer only when the KKT conditions hold."""
+@pytest.mark.parametrize("kind", KINDS)
+def test_nnls_stage_matches_clarabel_and_refuses_near_optimal_answers(monkeypatch, kind):
+    """The certified NNLS stage: its distance equals clarabel's (an independent conic solver)
+    when it accepts, and it refuses answers that are feasible but slightly off the optimum."""
     from poke_gym.belief import qp_fallback
 
     rng = np.random.default_rng(41)
-    a = rng.normal(size=(40, D))
-    t = rng.normal(size=D) * 3.0
+    verts, point, cov = random_case(rng, kind)
+    linv = np.linalg.inv(np.linalg.cholesky(cov))
+    a = verts @ linv.T
+    t = 1.5 * a[0] + 0.3 * rng.normal(size=D) * np.linalg.norm(a[0])  # some weight > 0
     x = qp_fallback.nnls_certified(a, t)
-    assert x is not None and x.min() >= 0.0
-    _, res = nnls(a.T, t)
-    assert float(np.sum((x @ a - t) ** 2)) == pytest.approx(res**2, rel=1e-10, abs=1e-12)
-    monkeypatch.setattr(qp_fallback, "nnls", lambda m, b, maxiter=None: (
-        np.full(m.shape[1], 0.01), 0.0))  # feasible but not optimal
-    assert qp_fallback.nnls_certified(a, t) is None
+    oracle = clarabel_d2(a, t, np.eye(D), 0.0, np.inf)
+    s2 = max(scale2(a, np.zeros(D), np.eye(D)), float(t @ t))
+    assert x is not None and x.min() >= 0.0 and x.max() > 0.0
+    assert close(float(np.sum((x @ a - t) ** 2)), oracle, s2)
+    real = qp_fallback.nnls
+    for bad in (lambda z: z * (1.0 + 1e-6),  # the optimum scaled
+                lambda z: z + np.eye(len(z))[int(np.argmin(z))] * 1e-6):  # an inactive weight
+        monkeypatch.setattr(qp_fallback, "nnls", lambda m, b, maxiter=None, f=bad: (
+            f(real(m, b, maxiter=maxiter)[0]), 0.0))
+        assert qp_fallback.nnls_certified(a, t) is None
+    monkeypatch.setattr(qp_fallback, "nnls", real)
 
 
 def test_cone_default_matches_nnls():

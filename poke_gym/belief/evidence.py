@@ -27,13 +27,13 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.optimize import nnls
 
 from poke_gym.belief import active_set
 from poke_gym.belief import likelihood as _lik
 from poke_gym.belief.likelihood import cone_mahalanobis, hull_mahalanobis
 from poke_gym.belief.observation import GRAVITY, Observation
 from poke_gym.belief.particles import inertia_matrix
+from poke_gym.belief.qp_fallback import nnls_certified
 from poke_gym.belief.rules_base import Evidence
 from poke_gym.mechanics.newton_euler import implied_table_wrench
 from poke_gym.mechanics.rigid import table_velocity_field
@@ -447,9 +447,9 @@ def _cone_d2(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Squared Mahalanobis distance to the cone over the hull, and the normal force there.
 
-    Batched ``cone_mahalanobis``; if it gives up on the batch (its piqp fallback can report
-    an unsolved case), the cases are redone one at a time and the ones it still cannot solve
-    by scipy's Lawson-Hanson NNLS in whitened coordinates.
+    Batched ``cone_mahalanobis`` (compiled active set, then a certified scipy NNLS stage, then
+    piqp); if it gives up on the batch (piqp can report an unsolved case), the cases are redone
+    one at a time and the ones it still cannot solve go to :func:`_nnls_d2`.
     """
     try:
         d2, weights = cone_mahalanobis(verts, point, cov, return_weights=True)
@@ -467,17 +467,17 @@ def _cone_d2(
 def _nnls_d2(
     verts: NDArray[np.float64], point: NDArray[np.float64], cov: NDArray[np.float64]
 ) -> tuple[float, NDArray[np.float64]]:
-    """One case of the cone distance by scipy's NNLS (whitened), the last resort.
+    """One case of the cone distance by the certified scipy NNLS (whitened), the last resort.
 
-    If NNLS does not converge either, the case gets ``d2 = 0`` (the likelihood's upper bound
-    ``log_norm``: sound, the particle is kept) and a ``RuntimeWarning``.
+    If NNLS does not converge or its answer fails the optimality check, the case gets
+    ``d2 = 0`` (the likelihood's upper bound ``log_norm``: sound, the particle is kept) and a
+    ``RuntimeWarning``.
     """
     low = np.linalg.cholesky(cov)
     a = np.linalg.solve(low, verts.T)  # (6, m) whitened generators
     b = np.linalg.solve(low, point)
-    try:
-        weights, _ = nnls(a, b, maxiter=50 * verts.shape[0])
-    except RuntimeError:
+    weights = nnls_certified(a.T, b)
+    if weights is None:
         warnings.warn("compute_evidence: no solver converged on a nearest-point problem; "
                       "its likelihood is taken at its upper bound (d2 = 0)", RuntimeWarning,
                       stacklevel=3)

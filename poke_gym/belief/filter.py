@@ -441,10 +441,11 @@ class BoundedParticleFilter:
         """
         if not 0.0 < float(level) < 1.0:
             raise ValueError(f"level must be in (0, 1), got {level}")
-        key = float(level)
+        key = (float(level), float(self.options["pad_factor"]))
         cache = self.__dict__.setdefault("_interval_cache", {})  # (pickles made before it)
         if key not in cache:
-            cache[key] = self._rule.intervals(self.particles, key, self._support, self._pad())
+            cache[key] = self._rule.intervals(self.particles, key[0], self._support,
+                                              self._pad())
         return cache[key].copy()
 
     def intervals(self, level: float = 0.95) -> dict[str, tuple[float, float]]:

@@ -254,7 +254,8 @@ def cone_mahalanobis(
     d2 : float, or (n,) array: ``min (y - point)^T cov^-1 (y - point)`` over
         ``y = mu @ vertices`` with ``mu >= 0`` and ``lo <= sum mu <= hi``, attained by
         ``weights``; the Karush-Kuhn-Tucker conditions hold to a relative ``1e-10`` (``1e-8``
-        for a numerically degenerate active set).
+        for a numerically degenerate active set, and for the unbounded cases the batched
+        active set hands to the certified scipy NNLS stage, ``qp_fallback.nnls_certified``).
     weights : (m,) or (n, m) array, only with ``return_weights``: the minimiser ``mu``.
 
     Raises
