@@ -436,10 +436,11 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--pixels", type=int, default=StudySettings.pixels, help="image size")
     p.add_argument("--pad-pixels", type=float, default=StudySettings.pad_pixels,
                    help="silhouette dilation, pixel pitches")
-    p.add_argument("--depth-inner", action="store_true",
-                   help="add the cameras' object hit points to the inner bound (the default)")
-    p.add_argument("--no-depth-inner", action="store_true",
-                   help="inner bound from tip contacts and the tracked point only")
+    depth = p.add_mutually_exclusive_group()
+    depth.add_argument("--depth-inner", action="store_true",
+                       help="add the cameras' object hit points to the inner bound (the default)")
+    depth.add_argument("--no-depth-inner", action="store_true",
+                       help="inner bound from tip contacts and the tracked point only")
     p.add_argument("--depth-noise", type=float, default=StudySettings.depth_noise,
                    help="depth error standard deviation for --depth-inner, m")
     p.add_argument("--free-space", action="store_true",

@@ -164,10 +164,14 @@ class LiftConfig:
         if not 0.0 <= self.translate_ratio <= self.rotate_ratio:
             raise ValueError("LiftConfig: need 0 <= translate_ratio <= rotate_ratio")
         for name in ("min_force", "tip_moving", "object_moving", "settle", "force_rel_std",
-                     "contact_angle", "fz_rel_std", "perp_rel_std"):
+                     "contact_angle", "fz_rel_std"):
             v = getattr(self, name)
             if not (np.isfinite(v) and v >= 0.0):
                 raise ValueError(f"LiftConfig.{name}: must be finite and >= 0, got {v}")
+        v = self.force_perp_rel_std
+        if v is not None and not (np.isfinite(v) and v >= 0.0):
+            raise ValueError(f"LiftConfig.force_perp_rel_std: must be None or finite and >= 0, "
+                             f"got {v}")
 
     @property
     def perp_rel_std(self) -> float:

@@ -25,18 +25,11 @@ def quat_to_mat(q: NDArray[np.float64]) -> NDArray[np.float64]:
     -------
     (3, 3) rotation matrix (maps the rotated frame's coordinates to the parent's).
     """
-    w, x, y, z = np.asarray(q, dtype=np.float64) / np.linalg.norm(q)
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
-            [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
-            [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
-        ]
-    )
+    return quat_to_mats(np.asarray(q, dtype=np.float64).reshape(1, 4))[0]
 
 
 def quat_to_mats(q: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Rotation matrices of many quaternions at once: ``quat_to_mat`` row by row.
+    """Rotation matrices of many quaternions at once (:func:`quat_to_mat` is the one-row case).
 
     Parameters
     ----------
@@ -44,8 +37,7 @@ def quat_to_mats(q: NDArray[np.float64]) -> NDArray[np.float64]:
 
     Returns
     -------
-    (n, 3, 3) rotation matrices, bit-identical to ``quat_to_mat`` of each row (the norm is
-    taken by the same dot product, the entries by the same expressions).
+    (n, 3, 3) rotation matrices.
     """
     q = np.asarray(q, dtype=np.float64).reshape(-1, 4)
     norm = np.sqrt(np.matmul(q[:, None, :], q[:, :, None])[:, 0, 0])
@@ -155,22 +147,13 @@ def placed_points(
 
 def quat_mul(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
     """Hamilton product ``a * b`` of two quaternions (w, x, y, z), shape (4,)."""
-    w1, x1, y1, z1 = a
-    w2, x2, y2, z2 = b
-    return np.array(
-        [
-            w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2,
-            w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
-            w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2,
-            w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2,
-        ]
-    )
+    return quat_mul_rows(a, b)[0]
 
 
 def quat_mul_rows(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
     """Row-wise Hamilton products ``a[i] * b[i]`` of (n, 4) quaternions: (n, 4).
 
-    The same expressions as :func:`quat_mul`, so the same bits row by row.
+    :func:`quat_mul` is its one-row case.
     """
     w1, x1, y1, z1 = np.asarray(a, dtype=np.float64).reshape(-1, 4).T
     w2, x2, y2, z2 = np.asarray(b, dtype=np.float64).reshape(-1, 4).T
