@@ -239,6 +239,34 @@ def test_summary_statistics_match_an_independent_computation(run_dir: pathlib.Pa
         assert f"| {p} |" in text
 
 
+def test_reach_of_randoms_final_width_matches_the_csv(run_dir: pathlib.Path) -> None:
+    rows = _rows(run_dir / "results.csv")
+    text = (run_dir / "summary.md").read_text()
+    section = text.split("## Experiments to reach random's final width")[1].split("##")[0]
+
+    def curve(agent: str) -> np.ndarray:
+        ep = [r for r in rows if r["agent"] == agent]
+        return np.array([sps.trim_mean([float(r["width"]) for r in ep
+                                        if r["experiment"] == str(k)], 0.25) for k in range(5)])
+
+    target = curve("random")[-1]
+    for agent in ("random", "first"):
+        c = curve(agent)
+        k = next((k for k in range(5) if c[k] <= target), None)
+        if k is None:
+            expect = None
+        else:
+            expect = 0.0 if k == 0 else k - 1 + (c[k - 1] - target) / (c[k - 1] - c[k])
+        line = next(ln for ln in section.splitlines() if ln.startswith(f"| {agent} |"))
+        cells = re.split(r"\s*\|\s*", line.strip("| "))
+        if expect is None:
+            assert cells[1].startswith(">4") and cells[2].startswith(">1")
+        else:
+            assert float(cells[1].split()[0]) == pytest.approx(expect, rel=2e-3)
+            assert float(cells[2].split()[0]) == pytest.approx(expect / 4, rel=2e-3)
+    assert curve("first")[-1] > target  # the fake "first" agent learns less than random
+
+
 def test_coverage_in_summary_matches_csv(run_dir: pathlib.Path) -> None:
     rows = _rows(run_dir / "results.csv")
     text = (run_dir / "summary.md").read_text()

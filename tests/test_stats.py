@@ -12,8 +12,10 @@ from scipy import stats as sps
 from training.stats import (
     binomial_ci,
     bootstrap_ci,
+    experiments_to_reach,
     first_below,
     iqm,
+    reach_estimates,
     stratified_bootstrap,
 )
 
@@ -173,3 +175,80 @@ def test_first_below_matches_loop() -> None:
         first_below(np.zeros((2, 3)))
     with pytest.raises(ValueError, match="finite"):
         first_below(np.array([[1.0, np.nan]]))
+
+
+@pytest.mark.parametrize(("target", "expect"), [
+    (5.0, 2.5),     # between 6 (after 2) and 4 (after 3): 2 + (6 - 5) / (6 - 4)
+    (6.0, 2.0),     # exactly the point after 2 experiments
+    (7.5, 1.25),    # between 8 (after 1) and 6 (after 2): 1 + (8 - 7.5) / (8 - 6)
+    (11.0, 0.0),    # the prior already is at the target
+    (3.0, 4.0),     # the last point
+    (2.0, np.inf),  # never within the budget
+])
+def test_experiments_to_reach_by_hand(target: float, expect: float) -> None:
+    curve = np.array([11.0, 8.0, 6.0, 4.0, 3.0])
+    assert experiments_to_reach(curve, target) == pytest.approx(expect, abs=1e-12)
+
+
+def test_experiments_to_reach_takes_the_first_crossing_per_row() -> None:
+    # a non-monotone curve: it dips below the target after 1 experiment, rises, falls again
+    curves = np.array([[10.0, 4.0, 7.0, 3.0], [10.0, 9.0, 9.0, 9.0]])
+    got = experiments_to_reach(curves, np.array([5.0, 9.5]))
+    np.testing.assert_allclose(got, [(10.0 - 5.0) / (10.0 - 4.0), 0.5], atol=1e-12)
+    with pytest.raises(ValueError, match="targets"):
+        experiments_to_reach(curves, np.array([1.0, 2.0, 3.0]))
+    with pytest.raises(ValueError, match="finite"):
+        experiments_to_reach(np.array([1.0, np.nan]), 1.0)
+
+
+def test_reach_estimates_hand_case() -> None:
+    # one episode per object: every stratified resample is the sample itself, so the
+    # interval collapses onto the value, which is computed by hand here.
+    ref = [np.array([[10.0, 8.0, 6.0, 4.0, 2.0]]), np.array([[10.0, 6.0, 4.0, 4.0, 4.0]])]
+    agent = [np.array([[10.0, 4.0, 2.0, 2.0, 2.0]]), np.array([[10.0, 6.0, 2.0, 2.0, 2.0]])]
+    # reference final IQM of {2, 4} (n = 2: nothing trimmed) = 3; agent's IQM curve
+    # [10, 5, 2, 2, 2] crosses 3 between 1 and 2 experiments: 1 + (5 - 3) / (5 - 2) = 5/3.
+    exps, ratio = reach_estimates(ref, agent, np.random.default_rng(0),
+                                  np.random.default_rng(1), n_boot=50)
+    assert (exps.value, exps.lo, exps.hi) == pytest.approx((5 / 3, 5 / 3, 5 / 3))
+    assert (ratio.value, ratio.lo, ratio.hi) == pytest.approx((5 / 12,) * 3)
+    # the reference against itself needs its whole budget (its curve ends at the target)
+    own, own_ratio = reach_estimates(ref, ref, np.random.default_rng(0),
+                                     np.random.default_rng(0), n_boot=50)
+    assert own.value == pytest.approx(4.0) and own_ratio.value == pytest.approx(1.0)
+    # an agent that never comes down to 3 is censored
+    slow = [np.array([[10.0, 9.0, 8.0, 7.0, 6.0]])] * 2
+    never, never_ratio = reach_estimates(ref, slow, np.random.default_rng(0),
+                                         np.random.default_rng(1), n_boot=50)
+    assert np.isinf(never.value) and np.isinf(never.hi) and np.isinf(never_ratio.value)
+
+
+def test_reach_interval_matches_a_brute_force_loop() -> None:
+    """The replicates: a loop drawing one resample of each agent at a time, same streams."""
+    rng = np.random.default_rng(7)
+    ref = [np.sort(rng.uniform(1, 11, size=(3, 6)), axis=1)[:, ::-1] for _ in range(2)]
+    agent = [np.sort(rng.uniform(0.5, 11, size=(3, 6)), axis=1)[:, ::-1] for _ in range(2)]
+    n_boot = 400
+    exps, _ = reach_estimates(ref, agent, np.random.default_rng(1), np.random.default_rng(2),
+                              n_boot=n_boot)
+    r1, r2 = np.random.default_rng(1), np.random.default_rng(2)
+    idx_ref = [r1.integers(0, 3, size=(n_boot, 3)) for _ in ref]
+    idx_own = [r2.integers(0, 3, size=(n_boot, 3)) for _ in agent]
+    reps = []
+    for b in range(n_boot):
+        target = sps.trim_mean(np.concatenate([s[i[b]] for s, i in zip(ref, idx_ref,
+                                                                        strict=True)])[:, -1],
+                               0.25)
+        curve = sps.trim_mean(np.concatenate([s[i[b]] for s, i in zip(agent, idx_own,
+                                                                      strict=True)]), 0.25,
+                              axis=0)
+        k = next((k for k in range(6) if curve[k] <= target), None)
+        if k is None:
+            reps.append(6.0)
+        elif k == 0:
+            reps.append(0.0)
+        else:
+            reps.append(k - 1 + (curve[k - 1] - target) / (curve[k - 1] - curve[k]))
+    lo, hi = np.quantile(reps, [0.025, 0.975])
+    assert exps.lo == pytest.approx(lo, abs=1e-9)
+    assert (np.isinf(exps.hi) and hi > 5) or exps.hi == pytest.approx(hi, abs=1e-9)

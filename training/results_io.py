@@ -19,6 +19,7 @@ from __future__ import annotations
 import csv
 import io
 import json
+import math
 import os
 import pathlib
 import re
@@ -139,6 +140,32 @@ def _est(e: Any, censor: float | None = None) -> str:
     return f"{one(e.value)} [{one(e.lo)}, {one(e.hi)}]"
 
 
+def _reach_section(tables: Mapping[str, Any], agents: Sequence[str], k: int, pct: str
+                   ) -> list[str]:
+    ref = tables.get("reference")
+    if ref is None:
+        return []
+    final = tables["agents"][ref]["final"].value
+    lines = ["", f"## Experiments to reach {ref}'s final width", "",
+             f"Experiments until the agent's IQM width curve is down to {ref}'s final IQM width "
+             f"({_fmt(final)} after {k}), linear interpolation between experiments; ratio = that "
+             f"over {ref}'s budget of {k}. Brackets: {pct} bootstrap intervals (independent "
+             f"stratified resamples of {ref}'s episodes, for the target, and of the agent's); "
+             f">{k} = not reached within the budget.", "",
+             "| agent | experiments | ratio to the budget |", "|---|---|---|"]
+    for a in agents:
+        t = tables["agents"][a]
+        lines.append(f"| {a} | {_reach(t['reach'], float(k))} | "
+                     f"{_reach(t['reach_ratio'], 1.0)} |")
+    return lines
+
+
+def _reach(e: Any, budget: float) -> str:
+    def one(v: float) -> str:
+        return f">{_fmt(budget)}" if not math.isfinite(v) else _fmt(v)
+    return f"{one(e.value)} [{one(e.lo)}, {one(e.hi)}]"
+
+
 def summary_markdown(tables: Mapping[str, Any], cfg: Any) -> str:
     """The comparison's ``summary.md``.
 
@@ -167,6 +194,7 @@ def summary_markdown(tables: Mapping[str, Any], cfg: Any) -> str:
         t = tables["agents"][a]
         lines.append(f"| {a} | {t['n_episodes']} | {_est(t['final'])} | "
                      f"{_est(t['halving'], censor=k + 1)} |")
+    lines += _reach_section(tables, agents, k, pct)
     lines += ["", f"## Coverage after {k} experiments", "",
               "Fraction of episodes whose final interval contains the truth, with "
               f"{pct} Clopper-Pearson intervals; the nominal level is 95%. In parentheses: "

@@ -298,11 +298,110 @@ def curve_band(strata: Sequence[ArrayLike], rng: np.random.Generator, n_boot: in
     arrays = [_finite(s, f"curve_band: stratum {i}") for i, s in enumerate(strata)]
     if any(a.ndim != 2 for a in arrays) or len({a.shape[1] for a in arrays}) != 1:
         raise ValueError("curve_band: every stratum must be (n_s, T) with the same T")
-    parts = [a[rng.integers(0, a.shape[0], size=(int(n_boot), a.shape[0]))] for a in arrays]
-    reps = np.asarray(iqm(np.concatenate(parts, axis=1), axis=1))
+    reps = _curve_replicates(arrays, rng, int(n_boot))
     lo, hi = np.quantile(reps, [(1.0 - level) / 2.0, (1.0 + level) / 2.0], axis=0)
     value = np.asarray(iqm(np.concatenate(arrays, axis=0), axis=0))
     return Band(value, lo, hi, float(level))
+
+
+def _curve_replicates(arrays: Sequence[FloatArray], rng: np.random.Generator, n_boot: int
+                      ) -> FloatArray:
+    """(n_boot, T) pointwise IQMs of whole-curve stratified resamples."""
+    parts = [a[rng.integers(0, a.shape[0], size=(n_boot, a.shape[0]))] for a in arrays]
+    return np.asarray(iqm(np.concatenate(parts, axis=1), axis=1))
+
+
+def experiments_to_reach(curves: ArrayLike, target: ArrayLike) -> FloatArray:
+    """Experiments a curve needs to come down to a target width, interpolated linearly.
+
+    Curve point k is the width after k experiments (k = 0 the prior). The answer is the
+    first crossing of the piecewise-linear curve through the points: if ``curve[0] <=
+    target`` it is 0; else, for the first k >= 1 with ``curve[k] <= target``, it is
+    ``k - 1 + (curve[k-1] - target) / (curve[k-1] - curve[k])``. A curve that never comes
+    down to the target gives ``inf`` (not within the budget).
+
+    Parameters
+    ----------
+    curves : (T,) or (n, T) widths, T >= 1; finite.
+    target : scalar or (n,) targets (one per curve); finite.
+
+    Returns
+    -------
+    float array of shape ``curves.shape[:-1]``, values in [0, T - 1] or ``inf``.
+
+    Raises
+    ------
+    ValueError
+        For non-finite input or mismatched shapes.
+    """
+    c = _finite(curves, "experiments_to_reach")
+    t = _finite(target, "experiments_to_reach: target")
+    if c.ndim not in (1, 2):
+        raise ValueError(f"experiments_to_reach: curves must be (T,) or (n, T), got {c.shape}")
+    c2 = np.atleast_2d(c)
+    if t.ndim > 1 or t.size not in (1, c2.shape[0]):
+        raise ValueError(f"experiments_to_reach: {t.size} targets for {c2.shape[0]} curves")
+    t2 = np.broadcast_to(t.ravel(), c2.shape[:1])
+    out = np.full(c2.shape[0], np.inf)
+    for i, (row, goal) in enumerate(zip(c2, t2, strict=True)):
+        hit = np.flatnonzero(row <= goal)
+        if hit.size == 0:
+            continue
+        k = int(hit[0])
+        if k == 0:
+            out[i] = 0.0
+        else:
+            prev, cur = float(row[k - 1]), float(row[k])
+            out[i] = k - 1 + (prev - float(goal)) / (prev - cur)
+    return out if c.ndim == 2 else out[:1].reshape(())
+
+
+def reach_estimates(reference: Sequence[ArrayLike], strata: Sequence[ArrayLike],
+                    rng_reference: np.random.Generator, rng: np.random.Generator,
+                    n_boot: int = 2000, level: float = 0.95) -> tuple[Estimate, Estimate]:
+    """Experiments an agent needs to reach the reference agent's final IQM width.
+
+    The target is the reference's IQM curve at its last point (its final width); the
+    agent's experiments are :func:`experiments_to_reach` of the agent's IQM curve. The
+    percentile interval comes from replicates that pair an independent stratified
+    whole-curve resample of the reference (its final IQM, the replicate's target) with one
+    of the agent (its IQM curve); a replicate that never reaches the target counts as
+    ``budget + 1`` in the quantiles, and an end above the budget (it touches such a
+    replicate) is reported as ``inf``: "may need more than the budget".
+
+    Parameters
+    ----------
+    reference, strata : sequences of (n_s, T) curves (episodes per object) of the reference
+        agent and of the agent, same T.
+    rng_reference, rng : generators of the two resamples (the reference's own, so that its
+        replicates do not depend on which agent is compared with it).
+    n_boot, level : replicates and confidence level.
+
+    Returns
+    -------
+    (experiments, ratio) : Estimates; ``ratio`` is ``experiments / (T - 1)``, the fraction
+    of the reference's budget.
+    """
+    if not 0.0 < level < 1.0:
+        raise ValueError(f"reach_estimates: level must be in (0, 1), got {level}")
+    ref = [_finite(s, "reach_estimates: reference") for s in reference]
+    own = [_finite(s, "reach_estimates: agent") for s in strata]
+    shapes = {a.shape[1] for a in ref + own if a.ndim == 2}
+    if any(a.ndim != 2 for a in ref + own) or len(shapes) != 1:
+        raise ValueError("reach_estimates: every stratum must be (n_s, T) with the same T")
+    budget = shapes.pop() - 1
+    if budget < 1:
+        raise ValueError("reach_estimates: curves need at least one experiment")
+    target = float(iqm(np.concatenate(ref, axis=0), axis=0)[-1])
+    value = float(experiments_to_reach(iqm(np.concatenate(own, axis=0), axis=0), target))
+    targets = _curve_replicates(ref, rng_reference, int(n_boot))[:, -1]
+    reps = experiments_to_reach(_curve_replicates(own, rng, int(n_boot)), targets)
+    q = [(1.0 - level) / 2.0, (1.0 + level) / 2.0]
+    ends = np.quantile(np.where(np.isinf(reps), budget + 1.0, reps), q)
+    lo, hi = (float(x) if x <= budget else np.inf for x in ends)
+    n = int(sum(a.shape[0] for a in own))
+    exps = Estimate(value, lo, hi, float(level), n)
+    return exps, Estimate(value / budget, lo / budget, hi / budget, float(level), n)
 
 
 def _grid(rows: Sequence[Mapping[str, Any]], column: str, agent: str, objects: Sequence[str],
@@ -324,7 +423,7 @@ def _grid(rows: Sequence[Mapping[str, Any]], column: str, agent: str, objects: S
 def comparison_tables(rows: Sequence[Mapping[str, Any]], agents: Sequence[str],
                       objects: Sequence[str], episodes: int, experiments: int,
                       parameters: Sequence[str], seed: int, n_boot: int = 2000,
-                      level: float = 0.95) -> dict[str, Any]:
+                      level: float = 0.95, reference: str = "random") -> dict[str, Any]:
     """Per-agent aggregates of a comparison, strata = objects, samples = seeds.
 
     Parameters
@@ -336,6 +435,8 @@ def comparison_tables(rows: Sequence[Mapping[str, Any]], agents: Sequence[str],
     seed : root seed of the bootstrap; agent ``a`` uses ``default_rng([seed, crc32(a)])``, so
         an agent's intervals do not depend on which other agents are compared.
     n_boot, level : bootstrap replicates and confidence level.
+    reference : the agent whose final width the others must reach (ignored if it is not
+        among ``agents``).
 
     Returns
     -------
@@ -347,8 +448,16 @@ def comparison_tables(rows: Sequence[Mapping[str, Any]], agents: Sequence[str],
         the width; K + 1 = not within the budget), ``coverage`` (parameter -> Estimate of the
         final coverage rate, Clopper-Pearson) and ``coverage_all`` (the same over experiments
         1..K pooled; those are not independent, so its interval is only indicative).
+        If ``reference`` is compared, ``out["reference"]`` names it and every agent also has
+        ``reach`` and ``reach_ratio`` (:func:`reach_estimates`: experiments to bring the IQM
+        curve down to the reference's final IQM width, and that over K), their replicates
+        drawn from ``default_rng([seed, crc32(name), 1])`` of the agent and the reference.
     """
     out: dict[str, Any] = {"experiments": experiments, "level": level, "agents": {}}
+    ref_curves = None
+    if reference in agents:
+        out["reference"] = reference
+        ref_curves = list(_grid(rows, "width", reference, objects, episodes, experiments))
     for a in agents:
         rng = np.random.default_rng([int(seed), zlib.crc32(a.encode("utf-8"))])
         w = _grid(rows, "width", a, objects, episodes, experiments)
@@ -365,5 +474,13 @@ def comparison_tables(rows: Sequence[Mapping[str, Any]], agents: Sequence[str],
             c = _grid(rows, f"cov_{p}", a, objects, episodes, experiments)
             t["coverage"][p] = binomial_ci(int(c[:, :, -1].sum()), c[:, :, -1].size, level)
             t["coverage_all"][p] = binomial_ci(int(c[:, :, 1:].sum()), c[:, :, 1:].size, level)
+        if ref_curves is not None:
+            t["reach"], t["reach_ratio"] = reach_estimates(
+                ref_curves, list(w), _reach_rng(seed, reference), _reach_rng(seed, a), n_boot,
+                level)
         out["agents"][a] = t
     return out
+
+
+def _reach_rng(seed: int, name: str) -> np.random.Generator:
+    return np.random.default_rng([int(seed), zlib.crc32(name.encode("utf-8")), 1])
