@@ -1,8 +1,9 @@
 """Predict what each behaviour would teach the belief (shared by the model-based planners).
 
 For a few *representative particles* (the most plausible one and the extremes of the credal
-intervals of mass and friction inside the likelihood region) and every push behaviour, the
-planner simulates only the push part of the behaviour (DESIGN.md section 10):
+intervals of mass and friction inside the likelihood region, among the particles with which
+the object stays at rest in its current pose: :func:`resting_mask`) and every push
+behaviour, the planner simulates only the push part of the behaviour (DESIGN.md section 10):
 
 1. the approach ray is planned from a noise-free overhead ray-cast silhouette of the current
    scene (:func:`poke_gym.sim.behaviours.plan_ray`); the first contact along it is found by
@@ -76,6 +77,8 @@ __all__ = [
     "predict_observations",
     "predict_ratios",
     "representatives",
+    "rest_pool",
+    "resting_mask",
     "scored_subset",
     "simulate_exact",
 ]
@@ -104,18 +107,28 @@ class PredictionConfig:
     gap : the tip starts this far before the contact along the ray, m.
     nthread : threads of the batched rollout.
     level : credibility level of the predicted intervals.
+    label_band : refusal band of the noise-free motion labels: a speed or spin counts as
+        zero below ``threshold / label_band`` and as non-zero above ``threshold *
+        label_band`` (>= 1; 1 = no band).
+    rest_check : choose the representatives among particles with which the object stays at
+        rest in its current pose (:func:`resting_mask`); a particle whose centre of mass
+        makes the resting object fall over contradicts what the env already shows.
+    rest_steps : steps of that check (held tip, no push).
     """
 
-    n_representatives: int = 3
-    n_instants: int = 3
+    n_representatives: int = 5
+    n_instants: int = 5
     max_observations: int = 2
     push_fraction: float = 0.6
-    max_particles: int = 64
+    max_particles: int = 128
     half_window: int = 25
     behaviours: tuple[int, ...] | None = None
     gap: float = 0.004
     nthread: int = 2
     level: float = 0.95
+    label_band: float = 1.25
+    rest_check: bool = True
+    rest_steps: int = 50
 
     def __post_init__(self) -> None:
         if not 1 <= int(self.n_representatives) <= 8:
@@ -134,6 +147,10 @@ class PredictionConfig:
             raise ValueError("PredictionConfig: nthread must be >= 1")
         if not 0.0 < float(self.level) < 1.0:
             raise ValueError("PredictionConfig: level must be in (0, 1)")
+        if not (np.isfinite(self.label_band) and self.label_band >= 1.0):
+            raise ValueError("PredictionConfig: label_band must be finite and >= 1")
+        if int(self.rest_steps) < 1:
+            raise ValueError("PredictionConfig: rest_steps must be >= 1")
 
 
 @dataclass
@@ -151,8 +168,9 @@ class GainTable:
     n_obs : (n_behaviours, k) int, number of predicted observations.
     representatives : (k,) indices of the representative particles in the belief.
     contour : (k,) their possibility (relative likelihood) among themselves, max exactly 1.
-    rollout_steps : MuJoCo steps the batched rollout ran (for the cost benchmark).
-    rollout_seconds : wall time of the batched rollout call alone, s.
+    rollout_steps : MuJoCo steps the batched rollouts ran, the rest check's included (for
+        the cost benchmark).
+    rollout_seconds : wall time of the batched rollout calls alone, s.
     """
 
     ratios: NDArray[np.float64]
@@ -206,6 +224,80 @@ def representatives(log_lik: NDArray[np.float64], theta: NDArray[np.float64], k:
         if len(out) == int(k):
             break
     return np.asarray(out, dtype=np.intp)
+
+
+def rest_pool(log_lik: NDArray[np.float64], theta: NDArray[np.float64], size: int = 8,
+              level: float = 0.95) -> NDArray[np.intp]:
+    """Candidates for the representatives: the ``size`` most plausible particles, then the
+    ``size`` lowest and highest in mass and in friction of the likelihood region; no index
+    twice, in that order.
+
+    Parameters
+    ----------
+    log_lik, theta, level : as in :func:`representatives`.
+    size : particles per group (>= 1).
+
+    Returns
+    -------
+    (m,) int indices, ``1 <= m <= 5 size``.
+    """
+    ll = np.asarray(log_lik, dtype=np.float64)
+    th = np.asarray(theta, dtype=np.float64)
+    order = np.argsort(-ll, kind="stable")
+    region = np.flatnonzero(ll >= ll.max() - 0.5 * float(chi2.ppf(level, df=11)))
+    groups = [order[:size]]
+    for col in (_MASS, _MU):
+        by = region[np.argsort(th[region, col], kind="stable")]
+        groups += [by[:size], by[::-1][:size]]
+    out: list[int] = []
+    for i in np.concatenate(groups):
+        if int(i) not in out:
+            out.append(int(i))
+    return np.asarray(out, dtype=np.intp)
+
+
+def resting_mask(world: Any, thetas: NDArray[np.float64], nstep: int = 50, nthread: int = 2,
+                 tol_pos: float = 1e-3, tol_rot: float = 0.02) -> NDArray[np.bool_]:
+    """Which particles leave the object at rest where it now rests (tip held, no push).
+
+    The world's current state (recentred as the next behaviour would) is rolled out
+    ``nstep`` steps with each particle's parameters (one batched ``mujoco.rollout``); a
+    particle passes if the object moves less than ``tol_pos`` m and turns less than
+    ``tol_rot`` rad. With the world's true parameters the object stays put (the env shows
+    it resting), so a particle that makes it fall over contradicts that.
+
+    Parameters
+    ----------
+    world : the env's ``PokeWorld`` (read only).
+    thetas : (n, 11) particle parameters.
+    nstep, nthread : rollout length and threads.
+    tol_pos, tol_rot : tolerances.
+
+    Returns
+    -------
+    (n,) bool.
+    """
+    th = np.atleast_2d(np.asarray(thetas, dtype=np.float64))
+    d = _scene_data(world)
+    _recentre(world, d)
+    state = np.empty(mujoco.mj_stateSize(world.model, STATE_SPEC))
+    mujoco.mj_getState(world.model, d, state, STATE_SPEC)
+    models = particle_models(world.model, world.index, th)
+    x0 = np.repeat(state[None], len(models), axis=0)
+    ctrl = np.repeat(np.repeat(d.ctrl[None, None, :], int(nstep), axis=1), len(models), axis=0)
+    datas = [mujoco.MjData(world.model) for _ in range(max(int(nthread), 1))]
+    warm = np.tile(world.data.qacc_warmstart, (len(models), 1))
+    states, _ = rollout.rollout(models, datas, x0, ctrl, nstep=int(nstep),
+                                initial_warmstart=warm)
+    oq = state_offset(world.model, mujoco.mjtState.mjSTATE_QPOS) + world.index.obj_qpos
+    p0, q0 = state[oq:oq + 3], state[oq + 3:oq + 7]
+    end = states[:, -1]
+    moved = np.linalg.norm(end[:, oq:oq + 3] - p0, axis=1)
+    dot = np.clip(np.abs(end[:, oq + 3:oq + 7] @ q0)
+                  / np.linalg.norm(end[:, oq + 3:oq + 7], axis=1) / np.linalg.norm(q0), 0, 1)
+    turned = 2.0 * np.arccos(dot)
+    ok = np.all(np.isfinite(end), axis=1)
+    return ok & (moved < tol_pos) & (turned < tol_rot)
 
 
 def _contour(log_lik: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -461,9 +553,10 @@ class _ObsContext:
     speed: float
     spin: float
     max_instants: int
+    band: float = 1.25
 
 
-def _obs_context(env: Any, tip_radius: float) -> _ObsContext:
+def _obs_context(env: Any, tip_radius: float, band: float = 1.25) -> _ObsContext:
     cfg, noise = env.experiment, env.noise
     block = max(int(cfg.block), 1)
     f_std = np.asarray(noise.tip_force, dtype=np.float64) / np.sqrt(block)
@@ -476,18 +569,28 @@ def _obs_context(env: Any, tip_radius: float) -> _ObsContext:
         kin_cov=np.diag([cfg.accel_floor ** 2] * 3 + [cfg.alpha_floor ** 2] * 3),
         pose_err=pose_error(noise, cfg, block), motions=tuple(cfg.motions),
         contact_force=float(cfg.contact_force), speed=float(s.speed_threshold),
-        spin=float(s.spin_threshold), max_instants=int(s.max_instants))
+        spin=float(s.spin_threshold), max_instants=int(s.max_instants), band=float(band))
 
 
-def _label(v: NDArray[np.float64], w: NDArray[np.float64], ctx: _ObsContext) -> str | None:
-    """Motion case of a noise-free instant, with a factor-2 refusal band around thresholds."""
-    if np.linalg.norm(w[:2]) > 2 * ctx.spin or abs(v[2]) > 2 * ctx.speed:
+def _label(v: NDArray[np.float64], w: NDArray[np.float64], ctx: _ObsContext,
+           band: float = 1.25) -> str | None:
+    """Motion case of a noise-free instant, with a refusal band around the thresholds.
+
+    The env's decision table (``poke_gym.estimation.labels``): a quantity is zero below
+    ``threshold / band`` and non-zero above ``threshold * band``; undecided instants (and a
+    vertical velocity with no tilt) give None.
+    """
+    lo_w, hi_w = ctx.spin / band, ctx.spin * band
+    lo_v, hi_v = ctx.speed / band, ctx.speed * band
+    if np.linalg.norm(w[:2]) > hi_w:
         return "pivoting"
-    if abs(w[2]) > 2 * ctx.spin:
+    if np.linalg.norm(w[:2]) >= lo_w or abs(v[2]) >= lo_v:
+        return None
+    if abs(w[2]) > hi_w:
         return "rotating"
-    if np.linalg.norm(w) < 0.5 * ctx.spin and np.linalg.norm(v) > 2 * ctx.speed:
+    if abs(w[2]) < lo_w and np.linalg.norm(v) > hi_v:
         return "translating"
-    if np.linalg.norm(w) < 0.5 * ctx.spin and np.linalg.norm(v) < 0.5 * ctx.speed:
+    if abs(w[2]) < lo_w and np.linalg.norm(v) < lo_v:
         return "stationary"
     return None
 
@@ -540,7 +643,7 @@ def _instant_obs(world: Any, model: mujoco.MjModel, d: mujoco.MjData,
     if point is None or np.linalg.norm(force) <= ctx.contact_force:
         return None
     v, w, acc, alpha = _window_kinematics(world, states, rows, float(model.opt.timestep))
-    motion = _label(v, w, ctx)
+    motion = _label(v, w, ctx, ctx.band)
     if motion is None or motion not in ctx.motions:
         return None
     a = world.index.obj_qpos
@@ -620,7 +723,7 @@ def predict_observations(env: Any, thetas: NDArray[np.float64], behaviours: list
     pushes = [p for p in (plan_push(world, world.behaviours[int(i)], d, view, cfg.gap,
                                     cfg.push_fraction) for i in behaviours) if p is not None]
     models = particle_models(world.model, world.index, th)
-    ctx = _obs_context(env, world.config.tip_radius)
+    ctx = _obs_context(env, world.config.tip_radius, cfg.label_band)
     keep = min(ctx.max_instants, cfg.max_observations)
     sdatas = [mujoco.MjData(model) for model in models]
     out: dict[tuple[int, int], list[Observation]] = {}
@@ -638,6 +741,23 @@ def predict_observations(env: Any, thetas: NDArray[np.float64], behaviours: list
                          for r in rows)
                 out[(push.behaviour, j)] = [o for o in found if o is not None][:keep]
     return PushPredictions(out, steps, seconds)
+
+
+def _choose_representatives(world: Any, ll: NDArray[np.float64], theta: NDArray[np.float64],
+                            cfg: PredictionConfig) -> tuple[NDArray[np.intp], int, float]:
+    """:func:`representatives`, among the resting particles of :func:`rest_pool` if
+    ``cfg.rest_check`` (all particles if none of the pool rests); also the rest check's
+    MuJoCo steps and wall time."""
+    if not cfg.rest_check:
+        return representatives(ll, theta, cfg.n_representatives, cfg.level), 0, 0.0
+    pool = rest_pool(ll, theta, 8, cfg.level)
+    t0 = time.perf_counter()
+    calm = pool[resting_mask(world, theta[pool], cfg.rest_steps, cfg.nthread)]
+    cost = (int(pool.size * cfg.rest_steps), time.perf_counter() - t0)
+    if calm.size == 0:
+        return representatives(ll, theta, cfg.n_representatives, cfg.level), *cost
+    picked = representatives(ll[calm], theta[calm], cfg.n_representatives, cfg.level)
+    return calm[picked], *cost
 
 
 def predict_ratios(env: Any, config: PredictionConfig | None = None,
@@ -661,7 +781,7 @@ def predict_ratios(env: Any, config: PredictionConfig | None = None,
     if world is None or belief is None:
         raise ValueError("predict_ratios: the env has not been reset (no world or filter)")
     ll, theta = belief.log_lik, belief.particles
-    reps = representatives(ll, theta, cfg.n_representatives, cfg.level)
+    reps, rest_steps, rest_seconds = _choose_representatives(world, ll, theta, cfg)
     view_b = belief_view(belief, cfg.level, cfg.max_particles)
     current, cur_spread = hypothetical_ratios(view_b, [], cfg.level, spread=True)
     n_b = len(world.behaviours)
@@ -677,8 +797,8 @@ def predict_ratios(env: Any, config: PredictionConfig | None = None,
             ratios[b, j], spread[b, j] = hypothetical_ratios(view_b, obs, cfg.level, True)
     return GainTable(ratios=ratios, current=current, spread=spread, current_spread=cur_spread,
                      n_obs=n_obs, representatives=reps,
-                     contour=_contour(ll[reps]), rollout_steps=pred.rollout_steps,
-                     rollout_seconds=pred.rollout_seconds)
+                     contour=_contour(ll[reps]), rollout_steps=pred.rollout_steps + rest_steps,
+                     rollout_seconds=pred.rollout_seconds + rest_seconds)
 
 
 # ------------------------------------------------------------------ exact check

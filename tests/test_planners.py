@@ -19,15 +19,21 @@ from agents.info_gain import InfoGainAgent, log_volume
 from agents.prediction import (
     GainTable,
     PredictionConfig,
+    _label,
+    _ObsContext,
     belief_view,
     hypothetical_ratios,
     predict_observations,
     representatives,
+    rest_pool,
+    resting_mask,
     scored_subset,
     simulate_exact,
 )
 from agents.registry import make_agent
 from poke_gym import PARAMETER_NAMES
+from poke_gym.estimation.kinematics import Kinematics
+from poke_gym.estimation.labels import motion_labels
 from training.evaluate import make_poke_env
 
 # A cheap screening for the env tests: a slide and a topple in two directions, one probe.
@@ -216,6 +222,67 @@ def test_representatives_brute_force():
         assert lo_mass in idx.tolist()
 
 
+def _ctx(band: float) -> _ObsContext:
+    return _ObsContext(geometry=None, force_cov=np.eye(3), contact_cov=np.eye(3),
+                       kin_cov=np.eye(6), pose_err=0.0, motions=(), contact_force=0.3,
+                       speed=5e-3, spin=5e-2, max_instants=4, band=band)
+
+
+def test_label_without_band_is_the_envs_noise_free_decision_table():
+    """band = 1: the env's ``motion_labels`` on noise-free kinematics (zero covariance)."""
+    rng = np.random.default_rng(5)
+    n = 400
+    v = rng.normal(size=(n, 3)) * rng.choice([1e-3, 5e-3, 3e-2], size=(n, 1))
+    w = rng.normal(size=(n, 3)) * rng.choice([1e-2, 5e-2, 3e-1], size=(n, 1))
+    v[: n // 4, 2] = 0.0
+    w[: n // 2, :2] = 0.0
+    kin = Kinematics(times=np.arange(n, dtype=float), position=np.zeros((n, 3)),
+                     rotation=np.tile(np.eye(3), (n, 1, 1)), velocity=v, omega=w,
+                     acceleration=np.zeros((n, 3)), alpha=np.zeros((n, 3)),
+                     cov=np.zeros((n, 12, 12)), window=np.zeros((n, 2), dtype=np.int64),
+                     interior=np.ones(n, dtype=bool))
+    expect = motion_labels(kin, 5e-3, 5e-2, 3.0)
+    got = [_label(v[i], w[i], _ctx(1.0), 1.0) for i in range(n)]
+    assert got == expect
+    assert {"rotating", "translating", "stationary", "pivoting", None} <= set(expect)
+
+
+def test_label_band_refuses_only_near_the_thresholds():
+    ctx = _ctx(1.25)
+    z = np.zeros(3)
+    assert _label(np.array([0.05, 0, 0]), np.array([0, 0, 0.07]), ctx, 1.25) == "rotating"
+    assert _label(np.array([0.05, 0, 0]), np.array([0, 0, 0.055]), ctx, 1.25) is None
+    assert _label(np.array([0.05, 0, 0]), np.array([0, 0, 0.035]), ctx, 1.25) == "translating"
+    assert _label(np.array([0.003, 0, 0]), z, ctx, 1.25) == "stationary"
+    assert _label(np.array([0.0045, 0, 0]), z, ctx, 1.25) is None
+    assert _label(z, np.array([0.07, 0, 0]), ctx, 1.25) == "pivoting"
+    assert _label(np.array([0.0, 0, 0.01]), z, ctx, 1.25) is None  # lifted, no tilt
+
+
+def test_rest_pool_groups_by_hand():
+    ll = np.array([0.0, -1.0, -2.0, -50.0, -0.5])
+    th = np.zeros((5, 11))
+    th[:, 0] = [1.0, 0.2, 3.0, 0.1, 2.0]     # mass; particle 3 is outside the region
+    th[:, 4] = [0.5, 0.9, 0.1, 0.05, 0.3]    # mu
+    got = rest_pool(ll, th, size=1)
+    # best (0), lowest mass in the region (1), highest (2), lowest mu (2), highest mu (1)
+    assert got.tolist() == [0, 1, 2]
+    assert 3 not in rest_pool(ll, th, size=4).tolist()
+
+
+def test_resting_mask_truth_rests_and_an_outside_com_falls():
+    env, obs, info = _env(1)
+    u = env.unwrapped
+    truth = np.array([info["truth"][k] for k in PARAMETER_NAMES])
+    outside = truth.copy()
+    lo, hi = (np.asarray(b) for b in info["geometry"]["com_box"])
+    outside[1] = hi[0] + 0.5 * (hi[0] - lo[0])  # centre of mass beyond the object's side
+    outside[3] = hi[2]                          # and high
+    mask = resting_mask(u.world, np.stack([truth, outside]))
+    assert mask.tolist() == [True, False]
+    env.close()
+
+
 def test_scored_subset_keeps_the_best_and_its_size():
     rng = np.random.default_rng(4)
     ll = rng.normal(size=200) * 20
@@ -250,6 +317,10 @@ def test_bad_settings_raise():
         PredictionConfig(n_representatives=0)
     with pytest.raises(ValueError, match="push_fraction"):
         PredictionConfig(push_fraction=0.0)
+    with pytest.raises(ValueError, match="label_band"):
+        PredictionConfig(label_band=0.5)
+    with pytest.raises(ValueError, match="rest_steps"):
+        PredictionConfig(rest_steps=0)
     with pytest.raises(ValueError, match="rule"):
         DominanceAgent(rule="bogus")
     with pytest.raises(ValueError, match="narrow"):
