@@ -262,8 +262,9 @@ def test_reach_of_randoms_final_width_matches_the_csv(run_dir: pathlib.Path) -> 
         if expect is None:
             assert cells[1].startswith(">4") and cells[2].startswith(">1")
         else:
-            assert float(cells[1].split()[0]) == pytest.approx(expect, rel=2e-3)
-            assert float(cells[2].split()[0]) == pytest.approx(expect / 4, rel=2e-3)
+            # summary.md prints 3 significant digits: allow half a unit in the third
+            assert float(cells[1].split()[0]) == pytest.approx(expect, rel=5e-3)
+            assert float(cells[2].split()[0]) == pytest.approx(expect / 4, rel=5e-3)
     assert curve("first")[-1] > target  # the fake "first" agent learns less than random
 
 

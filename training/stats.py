@@ -476,11 +476,14 @@ def comparison_tables(rows: Sequence[Mapping[str, Any]], agents: Sequence[str],
             t["coverage_all"][p] = binomial_ci(int(c[:, :, 1:].sum()), c[:, :, 1:].size, level)
         if ref_curves is not None:
             t["reach"], t["reach_ratio"] = reach_estimates(
-                ref_curves, list(w), _reach_rng(seed, reference), _reach_rng(seed, a), n_boot,
-                level)
+                ref_curves, list(w), _reach_rng(seed, reference, 1), _reach_rng(seed, a, 2),
+                n_boot, level)
         out["agents"][a] = t
     return out
 
 
-def _reach_rng(seed: int, name: str) -> np.random.Generator:
-    return np.random.default_rng([int(seed), zlib.crc32(name.encode("utf-8")), 1])
+def _reach_rng(seed: int, name: str, stream: int) -> np.random.Generator:
+    """Bootstrap stream of one side of the reach estimate: the reference's target resamples
+    (stream 1, the same for every agent) and each agent's curve resamples (stream 2), so the
+    two sides are independent even when the agent is the reference itself."""
+    return np.random.default_rng([int(seed), zlib.crc32(name.encode("utf-8")), int(stream)])
