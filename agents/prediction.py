@@ -186,7 +186,7 @@ class GainTable:
 
 # ------------------------------------------------------------------ representatives
 def representatives(log_lik: NDArray[np.float64], theta: NDArray[np.float64], k: int,
-                    level: float = 0.95) -> NDArray[np.intp]:
+                    level: float = 0.95, ll_max: float | None = None) -> NDArray[np.intp]:
     """Indices of ``k`` representative particles.
 
     The most plausible particle first, then the particles of the likelihood region
@@ -199,6 +199,10 @@ def representatives(log_lik: NDArray[np.float64], theta: NDArray[np.float64], k:
     theta : (n, 11) particle parameters (kg, m, -, kg m^2).
     k : how many (>= 1).
     level : credibility level of the region.
+    ll_max : the region's reference log-likelihood (default ``max(log_lik)``); pass the whole
+        belief's maximum when ``log_lik`` is a subset of it, so that the extremes come from the
+        belief's region (if no particle of the subset lies in it, only the plausibility order
+        is used).
 
     Returns
     -------
@@ -211,9 +215,10 @@ def representatives(log_lik: NDArray[np.float64], theta: NDArray[np.float64], k:
     if int(k) < 1:
         raise ValueError("representatives: k must be >= 1")
     order = np.argsort(-ll, kind="stable")
-    region = np.flatnonzero(ll >= ll.max() - 0.5 * float(chi2.ppf(level, df=11)))
+    top = float(ll.max()) if ll_max is None else float(ll_max)
+    region = np.flatnonzero(ll >= top - 0.5 * float(chi2.ppf(level, df=11)))
     picks = [int(order[0])]
-    for col in (_MASS, _MU):
+    for col in (_MASS, _MU) if region.size else ():
         vals = th[region, col]
         picks += [int(region[np.argmin(vals)]), int(region[np.argmax(vals)])]
     picks += [int(i) for i in order]
@@ -241,6 +246,8 @@ def rest_pool(log_lik: NDArray[np.float64], theta: NDArray[np.float64], size: in
     -------
     (m,) int indices, ``1 <= m <= 5 size``.
     """
+    if int(size) < 1:
+        raise ValueError(f"rest_pool: size must be >= 1, got {size}")
     ll = np.asarray(log_lik, dtype=np.float64)
     th = np.asarray(theta, dtype=np.float64)
     order = np.argsort(-ll, kind="stable")
@@ -277,7 +284,9 @@ def resting_mask(world: Any, thetas: NDArray[np.float64], nstep: int = 50, nthre
     -------
     (n,) bool.
     """
-    th = np.atleast_2d(np.asarray(thetas, dtype=np.float64))
+    th = np.asarray(thetas, dtype=np.float64).reshape(-1, 11)
+    if th.shape[0] == 0:
+        return np.zeros(0, dtype=bool)
     d = _scene_data(world)
     _recentre(world, d)
     state = np.empty(mujoco.mj_stateSize(world.model, STATE_SPEC))
@@ -573,13 +582,15 @@ def _obs_context(env: Any, tip_radius: float, band: float = 1.25) -> _ObsContext
 
 
 def _label(v: NDArray[np.float64], w: NDArray[np.float64], ctx: _ObsContext,
-           band: float = 1.25) -> str | None:
+           band: float | None = None) -> str | None:
     """Motion case of a noise-free instant, with a refusal band around the thresholds.
 
     The env's decision table (``poke_gym.estimation.labels``): a quantity is zero below
     ``threshold / band`` and non-zero above ``threshold * band``; undecided instants (and a
-    vertical velocity with no tilt) give None.
+    vertical velocity with no tilt) give None. ``band`` defaults to ``ctx.band``
+    (``PredictionConfig.label_band``).
     """
+    band = ctx.band if band is None else float(band)
     lo_w, hi_w = ctx.spin / band, ctx.spin * band
     lo_v, hi_v = ctx.speed / band, ctx.speed * band
     if np.linalg.norm(w[:2]) > hi_w:
@@ -643,7 +654,7 @@ def _instant_obs(world: Any, model: mujoco.MjModel, d: mujoco.MjData,
     if point is None or np.linalg.norm(force) <= ctx.contact_force:
         return None
     v, w, acc, alpha = _window_kinematics(world, states, rows, float(model.opt.timestep))
-    motion = _label(v, w, ctx, ctx.band)
+    motion = _label(v, w, ctx)
     if motion is None or motion not in ctx.motions:
         return None
     a = world.index.obj_qpos
@@ -756,7 +767,8 @@ def _choose_representatives(world: Any, ll: NDArray[np.float64], theta: NDArray[
     cost = (int(pool.size * cfg.rest_steps), time.perf_counter() - t0)
     if calm.size == 0:
         return representatives(ll, theta, cfg.n_representatives, cfg.level), *cost
-    picked = representatives(ll[calm], theta[calm], cfg.n_representatives, cfg.level)
+    picked = representatives(ll[calm], theta[calm], cfg.n_representatives, cfg.level,
+                             ll_max=float(ll.max()))
     return calm[picked], *cost
 
 

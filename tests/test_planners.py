@@ -332,3 +332,25 @@ def test_bad_settings_raise():
     with pytest.raises(ValueError, match="thetas"):
         env, _, _ = _env(2)
         predict_observations(env.unwrapped, np.zeros((2, 3)), [0])
+
+
+def test_representatives_of_a_subset_use_the_beliefs_region():
+    """Extremes come from the whole belief's likelihood region, not the subset's own
+    (0.5 chi2_11(0.95) = 9.84): index 0 is plausible within the subset only."""
+    ll = np.array([-10.0, -1.0, -2.0])
+    theta = np.zeros((3, 11))
+    theta[:, 0] = [5.0, 1.0, 2.0]  # mass
+    theta[:, 4] = [0.5, 0.5, 0.5]
+    assert list(representatives(ll, theta, 2)) == [1, 0]  # the subset's own region
+    assert list(representatives(ll, theta, 2, ll_max=0.0)) == [1, 2]
+    # no subset particle in the belief's region: the plausibility order alone
+    assert list(representatives(ll - 50.0, theta, 3, ll_max=0.0)) == [1, 2, 0]
+
+
+def test_rest_pool_and_label_refuse_silent_defaults():
+    with pytest.raises(ValueError, match="size"):
+        rest_pool(np.zeros(4), np.zeros((4, 11)), size=0)
+    ctx = _ctx(2.0)  # the band travels with the context
+    v, w = np.array([0.05, 0, 0]), np.array([0, 0, 0.07])  # omega_z within 2x of 0.05
+    assert _label(v, w, ctx) is None
+    assert _label(v, w, ctx, 1.25) == "rotating"
