@@ -37,6 +37,7 @@ from scipy.stats import chi2
 
 from poke_gym import PARAMETER_NAMES
 from poke_gym.belief.filter import BoundedParticleFilter
+from poke_gym.belief.likelihood_rule import LikelihoodRule, wilks_region
 from poke_gym.belief.observation import Observation
 from poke_gym.belief.particles import Prior
 from poke_gym.logs import (
@@ -142,17 +143,24 @@ def width_budget(filt: BoundedParticleFilter, iv: dict[str, list[float]],
                  level: float) -> dict[str, dict[str, list[float] | int]]:
     """What makes up each COM interval, m: the range of the particles in the
     likelihood-ratio (Wilks, 1 degree of freedom) region, the range of those in the rule's
-    larger region (``region_dof`` degrees of freedom), and the padding the interval adds
-    outside that range (lower side, upper side; smaller where the prior's support clips)."""
+    larger region (``region_dof`` degrees of freedom, with its minimum size and slack, as
+    :class:`~poke_gym.belief.likelihood_rule.LikelihoodRule` builds it), and the padding the
+    interval adds outside that range (lower side, upper side; smaller where the prior's support
+    clips). ValueError for another update rule."""
+    rule = filt.rule
+    if not isinstance(rule, LikelihoodRule):
+        raise ValueError(f"width_budget: needs the likelihood rule, not {type(rule).__name__}")
     ll = filt.log_lik
     names = list(PARAMETER_NAMES)
-    dof = int(getattr(filt.rule, "region_dof", 1))
+    extra = float(chi2.ppf(level, df=rule.region_dof) - chi2.ppf(level, df=1))
+    masks = {"wilks": wilks_region(ll, level, 1),  # the 1-dof region itself
+             # the rule's own region (its minimum size and slack included)
+             "region": wilks_region(ll, level, rule.min_region, rule.slack + extra)}
     out: dict[str, dict[str, list[float] | int]] = {}
     for key in ("com_x", "com_y"):
         v = filt.particles[:, names.index(key)]
         rec: dict[str, list[float] | int] = {}
-        for tag, k in (("wilks", 1), ("region", dof)):
-            m = ll >= ll.max() - 0.5 * float(chi2.ppf(level, df=k))
+        for tag, m in masks.items():
             rec[f"{tag}_range"] = [float(v[m].min()), float(v[m].max())]
             rec[f"{tag}_particles"] = int(m.sum())
         lo, hi = rec["region_range"]
