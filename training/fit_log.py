@@ -33,7 +33,6 @@ from pathlib import Path
 import numpy as np
 from matplotlib.path import Path as MplPath
 from numpy.typing import NDArray
-from scipy.stats import chi2
 
 from poke_gym import PARAMETER_NAMES
 from poke_gym.belief.filter import BoundedParticleFilter
@@ -133,8 +132,7 @@ def summarise(filt: BoundedParticleFilter, mass_known: bool,
     iv["mu_m"] = [float(lo_hi[0]), float(lo_hi[1])]
     if not mass_known:
         iv.pop("mu")
-    ll = filt.log_lik
-    region = ll >= ll.max() - 0.5 * 3.841
+    region = wilks_region(filt.log_lik, level, 1)
     com = parts[region][:, [names.index("com_x"), names.index("com_y")]]
     return iv, com
 
@@ -150,12 +148,9 @@ def width_budget(filt: BoundedParticleFilter, iv: dict[str, list[float]],
     rule = filt.rule
     if not isinstance(rule, LikelihoodRule):
         raise ValueError(f"width_budget: needs the likelihood rule, not {type(rule).__name__}")
-    ll = filt.log_lik
     names = list(PARAMETER_NAMES)
-    extra = float(chi2.ppf(level, df=rule.region_dof) - chi2.ppf(level, df=1))
-    masks = {"wilks": wilks_region(ll, level, 1),  # the 1-dof region itself
-             # the rule's own region (its minimum size and slack included)
-             "region": wilks_region(ll, level, rule.min_region, rule.slack + extra)}
+    masks = {"wilks": wilks_region(filt.log_lik, level, 1),  # the 1-dof region itself
+             "region": rule.region_mask(level)}  # the rule's own (minimum size, slack)
     out: dict[str, dict[str, list[float] | int]] = {}
     for key in ("com_x", "com_y"):
         v = filt.particles[:, names.index(key)]

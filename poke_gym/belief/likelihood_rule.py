@@ -141,6 +141,12 @@ class LikelihoodRule(UpdateRule):
             raise ValueError("LikelihoodRule.bounds: no particles (call reset first)")
         return possibility_bounds(self.log_lik)
 
+    def region_mask(self, level: float) -> NDArray[np.bool_]:
+        """(n,) the particles whose range bounds the intervals: ``-2 (l - l_max) <=
+        chi2_{region_dof}(level) + slack``, at least ``min_region`` of them."""
+        extra = float(chi2.ppf(level, df=self.region_dof) - chi2.ppf(level, df=1))
+        return wilks_region(self.log_lik, level, self.min_region, self.slack + extra)
+
     def intervals(
         self,
         values: NDArray[np.float64],
@@ -149,9 +155,7 @@ class LikelihoodRule(UpdateRule):
         pad: NDArray[np.float64],
     ) -> NDArray[np.float64]:
         vals = np.asarray(values, dtype=np.float64)
-        extra = float(chi2.ppf(level, df=self.region_dof) - chi2.ppf(level, df=1))
-        mask = wilks_region(self.log_lik, level, self.min_region, self.slack + extra)
-        inside = vals[mask]
+        inside = vals[self.region_mask(level)]
         lo = inside.min(axis=0) - pad
         hi = inside.max(axis=0) + pad
         lo = np.clip(lo, support[:, 0], support[:, 1])
