@@ -380,19 +380,17 @@ def _inflate(obs: Observation, cfg: ExperimentConfig, mass_max: float) -> Observ
     from 23 stationary instants excluded the true mass). ``I alpha`` at rest (<= 0.7 rad/s^2
     measured, ~0.005 N m) is left to the jitter floor.
     """
-    if obs.motion == "stationary":
-        cov = obs.kinematics_cov
-        var = cfg.force_floor ** 2 + (mass_max * cfg.accel_floor) ** 2
-        force = obs.force_cov + 2.0 * mass_max ** 2 * cov[:3, :3] + np.eye(3) * var
-        zero = np.zeros(3)
-        return replace(obs, velocity=zero, omega=zero, acceleration=zero, alpha=zero,
-                       kinematics_cov=np.zeros((6, 6)), force_cov=0.5 * (force + force.T))
     cov = obs.kinematics_cov
-    kin = np.zeros((6, 6))
-    kin[3:, 3:] = 2.0 * cov[3:, 3:] + np.eye(3) * cfg.alpha_floor ** 2
     var = cfg.force_floor ** 2 + (mass_max * cfg.accel_floor) ** 2
     force = obs.force_cov + 2.0 * mass_max ** 2 * cov[:3, :3] + np.eye(3) * var
-    return replace(obs, kinematics_cov=kin, force_cov=0.5 * (force + force.T))
+    force = 0.5 * (force + force.T)
+    if obs.motion == "stationary":
+        zero = np.zeros(3)
+        return replace(obs, velocity=zero, omega=zero, acceleration=zero, alpha=zero,
+                       kinematics_cov=np.zeros((6, 6)), force_cov=force)
+    kin = np.zeros((6, 6))
+    kin[3:, 3:] = 2.0 * cov[3:, 3:] + np.eye(3) * cfg.alpha_floor ** 2
+    return replace(obs, kinematics_cov=kin, force_cov=force)
 
 
 def update_geometry(geom: GeometryBounds, result: BehaviourResult, noise: SensorNoise,
