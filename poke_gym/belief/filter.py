@@ -65,6 +65,7 @@ from poke_gym.belief.smc import (
     RandomWalkKernel,
     effective_sample_size,
     next_increment,
+    normalised_weights,
     systematic_resample,
 )
 
@@ -427,8 +428,7 @@ class BoundedParticleFilter:
     def _pad(self) -> NDArray[np.float64]:
         """(11,) outward interval margin: ``pad_factor`` population std per parameter."""
         vals = self.particles
-        w = np.exp(self._logw - self._logw.max())
-        w /= w.sum()
+        w = normalised_weights(self._logw)
         mean = w @ vals
         std = np.sqrt(np.maximum(w @ (vals - mean) ** 2, 0.0))
         return float(self.options["pad_factor"]) * std

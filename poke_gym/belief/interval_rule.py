@@ -66,7 +66,6 @@ __all__ = [
     "CoupledIntervalRule",
     "DecoupledIntervalRule",
     "KappaIntervalRule",
-    "cell_log_likelihoods",
     "normal_force_density",
     "refine_cells",
 ]
@@ -136,35 +135,6 @@ def _check_vertices(evidence: Evidence) -> None:
     v = np.asarray(evidence.vertices)
     if v.ndim != 3 or v.shape[2] != 6 or v.shape[0] != evidence.n:
         raise ValueError(f"evidence.vertices: expected shape (n, m, 6), got {v.shape}")
-
-
-def cell_log_likelihoods(evidence: Evidence, n_cells: int, n_sigma: float = 4.0,
-                         density: bool = True) -> tuple[Array, Array, Array]:
-    """Per-cell likelihood bounds of every particle over the shared normal force.
-
-    Parameters
-    ----------
-    evidence : the filter's evidence for ``n`` particles (hull vertices ``(n, m, 6)``).
-    n_cells : number of equal cells the normal-force range is split into (>= 1).
-    n_sigma : half-width of the range in standard deviations of ``p(N)``.
-    density : include the factor ``p(N)`` (bounded by its extremes on each cell). It is common
-        to all particles at a shared ``N`` and cancels in the coupled rule, which omits it.
-
-    Returns
-    -------
-    edges : (n_cells + 1,) cell edges, N.
-    loglik_min : (n_cells, n) a lower bound of ``log L_min,k(N)`` over each cell (farthest
-        vertex of the cell's hull, smallest density on the cell).
-    loglik_max : (n_cells, n) an upper bound of ``log L_max,k(N)`` over each cell.
-    """
-    if int(n_cells) < 1:
-        raise ValueError(f"n_cells: must be >= 1, got {n_cells}")
-    _check_vertices(evidence)
-    n_hat, s_n, n_lo, n_hi = normal_force_density(evidence.wrench, evidence.cov, n_sigma)
-    edges = np.linspace(n_lo, n_hi, int(n_cells) + 1)
-    pairs = [_cell_log_likelihoods(evidence, float(edges[c]), float(edges[c + 1]), n_hat, s_n,
-                                   density) for c in range(int(n_cells))]
-    return edges, np.stack([p[0] for p in pairs]), np.stack([p[1] for p in pairs])
 
 
 CellFn = Callable[[float, float], tuple[Array, Array]]

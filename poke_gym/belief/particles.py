@@ -234,7 +234,7 @@ def _pair(name: str, v: tuple[float, float], positive: bool) -> tuple[float, flo
 
 @dataclass(frozen=True)
 class Prior:
-    """Support and sampling of the 11 parameters (uniform in the particle coordinates).
+    """Support and sampling of the 11 parameters (uniform in the particle coordinates, except mu: uniform in mu).
 
     Attributes
     ----------
@@ -322,7 +322,8 @@ class Prior:
         ok &= np.all((com >= self.com_box[0]) & (com <= self.com_box[1]), axis=1)
         floor = np.log(self.min_extent * self.half_width)
         ok &= np.all(zs[:, 5:8] >= floor, axis=1)
-        diag_s = np.einsum("nij,nij->ni", cholesky_factor(zs), cholesky_factor(zs))
+        low = cholesky_factor(zs)
+        diag_s = np.einsum("nij,nij->ni", low, low)
         ok &= np.all(diag_s <= self.second_moment_bound(com), axis=1)
         if self.com_inside is not None and np.any(ok):
             inside = np.asarray(self.com_inside(com[ok]), dtype=bool)
@@ -348,11 +349,12 @@ class Prior:
         """
         z = _as_z(z)
         inside = self.contains(z)
-        return np.where(inside, np.where(inside, z[:, 4], 0.0), -np.inf)
+        return np.where(inside, z[:, 4], -np.inf)
 
     # -------------------------------------------------------------------------- sampling
     def sample(self, n: int, rng: np.random.Generator) -> NDArray[np.float64]:
-        """Draw ``n`` particles uniformly (in particle coordinates) from the support.
+        """Draw ``n`` particles from the support, uniformly in the particle coordinates except
+        mu (uniform in mu).
 
         Parameters
         ----------

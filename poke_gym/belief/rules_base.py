@@ -227,10 +227,7 @@ def make_rule(name: str, **options: Any) -> UpdateRule:
 
 def _load_builtin_rules() -> None:
     """Import the modules that register the built-in rules (idempotent)."""
-    from poke_gym.belief import likelihood_rule  # noqa: F401  (registers "likelihood")
-
-    try:
-        from poke_gym.belief import interval_rule  # noqa: F401  (registers "interval", F2)
-    except ModuleNotFoundError as exc:  # written in parallel; absent until it lands
-        if exc.name != "poke_gym.belief.interval_rule":
-            raise
+    from poke_gym.belief import (
+        interval_rule,  # noqa: F401  (registers the interval rules)
+        likelihood_rule,  # noqa: F401  (registers "likelihood")
+    )

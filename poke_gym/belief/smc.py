@@ -6,8 +6,9 @@ Tempering (Del Moral, Doucet and Jasra 2006): a new observation's log-likelihood
 stages ``beta_0 = 0 < beta_1 < ... < 1``, each the largest step that keeps the ESS above a
 threshold, found by bisection. The moves are random-walk Metropolis in the particle
 coordinates (:mod:`poke_gym.belief.particles`) with the population's covariance as proposal
-shape and an adaptive scale; the prior is uniform in those coordinates, so a proposal outside
-its support is rejected and the ratio is the likelihood ratio alone. Log space throughout.
+shape and an adaptive scale; a proposal outside the prior's support is rejected, and the
+acceptance ratio is the likelihood ratio times the prior density ratio (the prior is uniform in
+those coordinates except mu, uniform in mu: ``Prior.log_density``). Log space throughout.
 """
 
 from __future__ import annotations
@@ -174,11 +175,6 @@ class RandomWalkKernel:
             return self.scale * np.linalg.cholesky(cov)
         except np.linalg.LinAlgError:
             return self.scale * np.diag(np.sqrt(np.diag(cov)))
-
-    def std(self, z: NDArray[np.float64]) -> NDArray[np.float64]:
-        """(d,) proposal standard deviation per coordinate for population ``z`` (n, d)."""
-        c = self.proposal_chol(z)
-        return np.sqrt(np.sum(c * c, axis=1))
 
     def sweep(
         self,

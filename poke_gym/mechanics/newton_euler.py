@@ -21,6 +21,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
+from poke_gym.mechanics.rigid import skew
+
 if TYPE_CHECKING:  # type only: mechanics does not import belief at run time (DESIGN 1)
     from poke_gym.belief.observation import Observation
 
@@ -28,25 +30,6 @@ STANDARD_GRAVITY: float = 9.81
 """m/s^2, the same value as ``poke_gym.belief.observation.GRAVITY``."""
 
 __all__ = ["STANDARD_GRAVITY", "TableWrench", "cross", "implied_table_wrench", "skew"]
-
-
-def skew(v: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Cross-product matrices: ``skew(v) @ u == cross(v, u)``.
-
-    Parameters
-    ----------
-    v : (..., 3).
-
-    Returns
-    -------
-    (..., 3, 3).
-    """
-    v = np.asarray(v, dtype=np.float64)
-    out = np.zeros((*v.shape[:-1], 3, 3))
-    out[..., 0, 1], out[..., 0, 2] = -v[..., 2], v[..., 1]
-    out[..., 1, 0], out[..., 1, 2] = v[..., 2], -v[..., 0]
-    out[..., 2, 0], out[..., 2, 1] = -v[..., 1], v[..., 0]
-    return out
 
 
 def cross(a: NDArray[np.float64], b: NDArray[np.float64]) -> NDArray[np.float64]:
