@@ -234,7 +234,8 @@ def _pair(name: str, v: tuple[float, float], positive: bool) -> tuple[float, flo
 
 @dataclass(frozen=True)
 class Prior:
-    """Support and sampling of the 11 parameters (uniform in the particle coordinates, except mu: uniform in mu).
+    """Support and sampling of the 11 parameters (uniform in the particle coordinates except
+    mu, which is uniform in mu).
 
     Attributes
     ----------
