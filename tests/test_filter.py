@@ -443,13 +443,22 @@ def test_rejuvenate_restores_a_consistent_belief():
 
 
 def test_hull_generators_shared_by_particles():
+    """The generators built once per observation give every particle the distance to its own
+    hull: oracle = ``support_wrench_hull`` built per particle (COM, mu) plus scipy's NNLS."""
+    from poke_gym.mechanics.wrench import support_wrench_hull
+
     rng = np.random.default_rng(60)
     box = _box(rng)
     obs = _push(box, rng, "translating")
     z = box.prior().sample(5, rng)
-    a = compute_evidence(obs, z, 0, 1e-2, 0.1)
-    b = compute_evidence(obs, z, 0, 1e-2, 0.1, generators=hull_generators(obs))
-    assert np.array_equal(a.log_lik_max, b.log_lik_max)
+    ev = compute_evidence(obs, z, 0, 1e-2, 0.1, generators=hull_generators(obs))
+    for k in range(len(z)):
+        com = obs.position + obs.rotation @ z[k, 1:4]
+        hull = support_wrench_hull(obs.footprint, com, float(np.exp(z[k, 4])), obs.velocity,
+                                   obs.omega, reference=obs.position)
+        linv = np.linalg.inv(np.linalg.cholesky(ev.cov[k]))
+        _, res = nnls(linv @ hull.T, linv @ ev.wrench[k])
+        assert ev.d2_min[k] == pytest.approx(res**2, rel=1e-6, abs=1e-9)
 
 
 def test_degeneracy_flag_triggers_documented_recovery():
