@@ -30,7 +30,7 @@ from poke_gym.estimation import (
 from poke_gym.geometry import GeometryBounds
 from poke_gym.mechanics.wrench import validate_footprint
 from poke_gym.sim import BehaviourResult, DepthImage, SensorNoise
-from poke_gym.sim.shapes import quat_to_mat
+from poke_gym.sim.shapes import quat_to_mat, to_marker_frame
 
 Pose = tuple[NDArray[np.float64], NDArray[np.float64]]
 
@@ -412,13 +412,5 @@ def update_geometry(geom: GeometryBounds, result: BehaviourResult, noise: Sensor
     if radius <= 0 or not np.any(free):
         return
     idx = np.flatnonzero(free)[::10]
-    local = np.empty((len(idx), 3))
-    for j, i in enumerate(idx):
-        rot = quat_to_mat(result.marker_quat[i])
-        local[j] = rot.T @ (result.tip_pos[i] - result.marker_pos[i])
+    local = to_marker_frame(result.tip_pos[idx], result.marker_pos[idx], result.marker_quat[idx])
     geom.add_free_space(local, radius)
-
-
-def observation_list(est: ExperimentEstimate | None) -> list[Observation]:
-    """The observations of an estimate (empty for None)."""
-    return [] if est is None else list(est.observations)

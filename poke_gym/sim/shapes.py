@@ -49,6 +49,16 @@ def quat_to_mats(q: NDArray[np.float64]) -> NDArray[np.float64]:
     ], axis=1)
 
 
+def to_marker_frame(points: NDArray[np.float64], pos: NDArray[np.float64],
+                    quat: NDArray[np.float64]) -> NDArray[np.float64]:
+    """World points (k, 3) into the marker frames of the same instants: ``R_i^T (x_i -
+    p_i)`` with ``R_i`` from the (k, 4) quaternions ``quat`` and (k, 3) positions ``pos``."""
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    if len(points) == 0:
+        return np.empty_like(points)
+    return rotate_rows(quat_to_mats(quat), points - pos, transpose=True)
+
+
 def rotate_rows(rot: NDArray[np.float64], v: NDArray[np.float64],
                 transpose: bool = False) -> NDArray[np.float64]:
     """``rot[i] @ v[i]`` (or ``rot[i].T @ v[i]``) for every row, as one stacked matmul.

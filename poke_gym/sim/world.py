@@ -23,18 +23,10 @@ from poke_gym.sim.recorder import Recorder
 from poke_gym.sim.result import BehaviourResult
 from poke_gym.sim.scene import SceneConfig, SceneIndex, build_spec, resting_pose
 from poke_gym.sim.sensors import SensorNoise, add_noise, noisy_quats
-from poke_gym.sim.shapes import quat_to_mats, rotate_rows, yaw_quat
+from poke_gym.sim.shapes import to_marker_frame, yaw_quat
 from poke_gym.sim.truth import object_truth
 
 STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
-
-
-def _to_marker(points: NDArray[np.float64], pos: NDArray[np.float64],
-               quat: NDArray[np.float64]) -> NDArray[np.float64]:
-    """World points (k, 3) into the marker frames (k poses) of the same instants."""
-    if len(points) == 0:
-        return np.empty_like(points)
-    return rotate_rows(quat_to_mats(quat), points - pos, transpose=True)
 
 
 class PokeWorld:
@@ -226,8 +218,9 @@ class PokeWorld:
             true_omega=r["omega"], true_acceleration=r["acc"], true_alpha=r["alpha"],
             true_tip_pos=r["tip"], true_tip_force=r["force"], contact=c,
             true_contact_point=np.where(c[:, None], r["point"], r["tip"]),
-            contact_points=pts, contact_points_marker=_to_marker(pts, r["pos"][c], r["quat"][c]),
-            free_space=free, free_space_marker=_to_marker(free, r["pos"][~c], r["quat"][~c]),
+            contact_points=pts,
+            contact_points_marker=to_marker_frame(pts, r["pos"][c], r["quat"][c]),
+            free_space=free, free_space_marker=to_marker_frame(free, r["pos"][~c], r["quat"][~c]),
             controls=r["ctrl"], initial_state=initial[0], initial_warmstart=initial[1],
             contact_detected=hit,
             recentred=recentred, tip_radius=self.config.tip_radius,
