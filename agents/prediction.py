@@ -63,7 +63,7 @@ from poke_gym.sim.behaviours import Behaviour, plan_ray
 from poke_gym.sim.camera import DepthImage, cast, ray_directions
 from poke_gym.sim.rollout import STATE_SPEC, particle_models, set_params, state_offset
 from poke_gym.sim.sensors import tip_contact
-from poke_gym.sim.shapes import quat_to_mat
+from poke_gym.sim.shapes import quat_to_mat, quat_to_mats, rotate_rows
 
 __all__ = [
     "GainTable",
@@ -621,7 +621,7 @@ def _window_kinematics(world: Any, states: NDArray[np.float64], rows: NDArray[np
     ov = state_offset(world.model, mujoco.mjtState.mjSTATE_QVEL) + world.index.obj_dof
     win = states[rows]
     lin = win[:, ov:ov + 3]
-    ang = np.array([quat_to_mat(x[oq + 3:oq + 7]) @ x[ov + 3:ov + 6] for x in win])
+    ang = rotate_rows(quat_to_mats(win[:, oq + 3:oq + 7]), win[:, ov + 3:ov + 6])
     t = (rows - rows.mean()) * dt
     den = float(t @ t) or 1.0
     return lin.mean(axis=0), ang.mean(axis=0), t @ lin / den, t @ ang / den
@@ -895,7 +895,6 @@ class PredictivePlanner(Agent):
         self.last_bounds: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None
         self.last_action: int | None = None
         self.uninformative: dict[int, int] = {}
-        self.used: dict[int, int] = {}
 
     def reset(self, env: gym.Env, seed: int | None = None) -> None:
         """New episode; (re)seed the fallback generator. See :meth:`Agent.reset`."""
@@ -959,5 +958,4 @@ class PredictivePlanner(Agent):
         if not 0 <= action < self.n_actions:
             raise ValueError(f"{type(self).__name__}.act: chose {action} outside the actions")
         self.last_action = action
-        self.used[action] = self.used.get(action, 0) + 1
         return action
