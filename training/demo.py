@@ -9,15 +9,15 @@ lower likelihood uses), and writes ``DIR/wrench_hulls.png`` and ``DIR/demo.json`
 from __future__ import annotations
 
 import argparse
+import io
 import json
-import os
 import pathlib
-import tempfile
 
 import numpy as np
 
 from poke_gym.belief.likelihood import hull_mahalanobis
 from poke_gym.mechanics.wrench import support_wrench_hull
+from training.results_io import atomic_write
 
 BOX = np.array([[-0.10, -0.05], [0.10, -0.05], [0.10, 0.05], [-0.10, 0.05]])
 COM = np.array([0.01, 0.005, 0.04])
@@ -32,18 +32,6 @@ CASES: dict[str, dict[str, object]] = {
         "footprint": BOX, "velocity": [0.0, 0.12, 0.0], "omega": [0.0, 0.0, 0.5]},
     "pivoting on an edge": {"footprint": BOX[1:3]},
 }
-
-
-def atomic_write(path: pathlib.Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` via a temporary file and an atomic rename."""
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        pathlib.Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def hulls() -> dict[str, np.ndarray]:
@@ -96,10 +84,10 @@ def plot(all_hulls: dict[str, np.ndarray], path: pathlib.Path) -> None:
     fig.legend(handles, labels, loc="lower center", ncol=5, fontsize=8)
     fig.suptitle("Support wrench hulls of a 20 x 10 cm box, by motion case")
     fig.tight_layout(rect=(0, 0.07, 1, 1))
-    tmp = path.with_name(f".{path.name}.tmp.png")
-    fig.savefig(tmp, dpi=110)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
     plt.close(fig)
-    os.replace(tmp, path)
+    atomic_write(path, buf.getvalue())
 
 
 def main(argv: list[str] | None = None) -> int:

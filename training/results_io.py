@@ -35,7 +35,8 @@ _SAFE = re.compile(r"^[A-Za-z0-9_.+-]+$")
 
 
 def atomic_write(path: str | os.PathLike[str], data: bytes | str) -> None:
-    """Write ``data`` to ``path`` via a temporary file in the same directory and a rename.
+    """Write ``data`` to ``path`` via a temporary file in the same directory and a rename
+    (mode 0644, flushed to disk first): a reader never sees a half-written file.
 
     Parameters
     ----------
@@ -50,6 +51,7 @@ def atomic_write(path: str | os.PathLike[str], data: bytes | str) -> None:
             fh.write(raw)
             fh.flush()
             os.fsync(fh.fileno())
+        os.chmod(tmp, 0o644)  # mkstemp makes 0600; results are meant to be shared
         os.replace(tmp, target)
     except BaseException:
         pathlib.Path(tmp).unlink(missing_ok=True)
@@ -117,12 +119,6 @@ def rows_to_csv(rows: Iterable[Row], columns: Sequence[str]) -> str:
     for r in rows:
         w.writerow([_cell(r[c]) if c in r and r[c] is not None else "" for c in columns])
     return buf.getvalue()
-
-
-def read_csv(path: str | os.PathLike[str]) -> list[dict[str, str]]:
-    """Rows of a CSV file as dicts of strings."""
-    with open(path, newline="", encoding="utf-8") as fh:
-        return list(csv.DictReader(fh))
 
 
 def write_json(path: str | os.PathLike[str], doc: Mapping[str, Any]) -> None:

@@ -27,14 +27,13 @@ from __future__ import annotations
 
 import argparse
 import ast
-import contextlib
 import dataclasses
 import functools
 import inspect
+import io
 import json
 import os
 import pathlib
-import tempfile
 import time
 import types
 import typing
@@ -56,6 +55,7 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 
 from poke_gym import PARAMETER_NAMES
+from training.results_io import atomic_write
 
 
 @dataclass(frozen=True)
@@ -255,18 +255,9 @@ def save_atomic(model: Any, path: str | os.PathLike[str]) -> pathlib.Path:
     if target.suffix != ".zip":
         target = target.with_name(target.name + ".zip")
     target.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            model.save(fh)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp, 0o644)  # mkstemp makes 0600; a model file is meant to be shared
-        os.replace(tmp, target)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
+    buf = io.BytesIO()
+    model.save(buf)
+    atomic_write(target, buf.getvalue())
     return target
 
 
@@ -576,12 +567,10 @@ def plot_training_curve(run_dir: str | os.PathLike[str], out: str | os.PathLike[
     fig.suptitle(run.name, fontsize=9)
     fig.tight_layout()
     target = pathlib.Path(out)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent)
-    os.close(fd)
-    os.chmod(tmp, 0o644)
-    fig.savefig(tmp, format="png", dpi=110)
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=110)
     plt.close(fig)
-    os.replace(tmp, target)
+    atomic_write(target, buf.getvalue())
     return target
 
 
