@@ -13,8 +13,9 @@ midpoint plus the source work's behavioural heuristics:
   width loses ``repeat_penalty`` (times the score scale) per such run;
 - a small penalty for the behaviour run last, so that near-ties rotate.
 
-The bonuses are relative to the spread of the midpoints, so they only decide near-ties and
-never override a clearly better prediction.
+The bonuses are relative to the largest |midpoint| (the score scale): the kind bonus decides
+near-ties only, while the repeat penalty (``repeat_penalty`` times the scale per useless run)
+can override a gap of up to that much.
 """
 
 from __future__ import annotations

@@ -451,7 +451,8 @@ def comparison_tables(rows: Sequence[Mapping[str, Any]], agents: Sequence[str],
         If ``reference`` is compared, ``out["reference"]`` names it and every agent also has
         ``reach`` and ``reach_ratio`` (:func:`reach_estimates`: experiments to bring the IQM
         curve down to the reference's final IQM width, and that over K), their replicates
-        drawn from ``default_rng([seed, crc32(name), 1])`` of the agent and the reference.
+        drawn from ``default_rng([seed, crc32(reference), 1])`` (the target) and
+        ``default_rng([seed, crc32(agent), 2])`` (the agent's curve).
     """
     out: dict[str, Any] = {"experiments": experiments, "level": level, "agents": {}}
     ref_curves = None
