@@ -293,8 +293,9 @@ def result_observations(result: BehaviourResult, geom: GeometryBounds, noise: Se
     The streams are block-averaged over ``cfg.block`` samples (noise variances divided by
     the block size) and go through the steps of
     :func:`poke_gym.estimation.experiment_observations` (kinematics, labels, then the tilt
-    drop of :func:`_untilted`, instant selection, records); the table footprint at each instant is the outer geometry bound placed with the measured pose,
-    enclosed in an octagon dilated by the pose error.
+    drop of :func:`_untilted`, instant selection, records); the table footprint at each
+    instant is the outer geometry bound placed with the measured pose, enclosed in an octagon
+    dilated by the pose error.
 
     Parameters
     ----------
