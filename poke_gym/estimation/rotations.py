@@ -9,26 +9,9 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from poke_gym.mechanics.rigid import skew  # re-exported: the same cross-product matrices
+
 _SMALL = 1e-8
-
-
-def skew(v: ArrayLike) -> NDArray[np.float64]:
-    """Cross-product matrices.
-
-    Parameters
-    ----------
-    v : (..., 3) vectors.
-
-    Returns
-    -------
-    (..., 3, 3) matrices S with ``S @ u == np.cross(v, u)``.
-    """
-    v = np.asarray(v, dtype=np.float64)
-    s = np.zeros(v.shape[:-1] + (3, 3))
-    s[..., 0, 1], s[..., 0, 2] = -v[..., 2], v[..., 1]
-    s[..., 1, 0], s[..., 1, 2] = v[..., 2], -v[..., 0]
-    s[..., 2, 0], s[..., 2, 1] = -v[..., 1], v[..., 0]
-    return s
 
 
 def quat_to_matrix(q: ArrayLike) -> NDArray[np.float64]:

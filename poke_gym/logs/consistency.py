@@ -33,6 +33,7 @@ from scipy import sparse
 from scipy.optimize import linprog
 
 from poke_gym.belief.observation import GRAVITY, Observation
+from poke_gym.mechanics.rigid import skew
 
 
 @dataclass(frozen=True)
@@ -103,11 +104,6 @@ def _directions(obs: Observation, spacing: float) -> tuple[NDArray[np.float64],
     return np.vstack(p_out), np.vstack(d_out)
 
 
-def _skew(v: NDArray[np.float64]) -> NDArray[np.float64]:
-    """(3, 3) matrix with ``_skew(v) @ u == cross(v, u)``."""
-    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
-
-
 def _instant_rows(obs: Observation, spacing: float, mass: float, izz: float,
                   com_z: float, n_sigma: float, com_radius: float):
     """Rows of one observation's balance: (A_c (6, 2), A_w (6, M), A_u (6, M), b (6,),
@@ -139,7 +135,7 @@ def _instant_rows(obs: Observation, spacing: float, mass: float, izz: float,
     b[3:] = np.array([0.0, 0.0, izz * obs.alpha[2]]) - np.cross(arm, f) - const_c
     # first-order noise of each row: force noise, contact-point noise, kinematics noise
     cov_f, cov_p, cov_k = obs.force_cov, obs.contact_cov, obs.kinematics_cov
-    s_arm, s_f = _skew(arm), _skew(f)
+    s_arm, s_f = skew(arm), skew(f)
     var = np.zeros(6)
     var[:3] = np.diag(cov_f) + mass**2 * np.diag(cov_k)[:3]
     var[3:] = np.diag(s_arm @ cov_f @ s_arm.T + s_f @ cov_p @ s_f.T)
