@@ -207,12 +207,15 @@ def test_truth_inside_intervals_after_a_few_experiments():
 
 
 def test_render_rgb_array():
-    env = UnknownObjectPokeEnv(**SMALL, render_mode="rgb_array")
-    env.reset(seed=0)
-    try:
-        img = env.render()
+    import mujoco
+
+    try:  # probe the OpenGL backend alone, so a rendering bug in the env is not a skip
+        mujoco.Renderer(mujoco.MjModel.from_xml_string("<mujoco/>"), 8, 8).close()
     except Exception as exc:  # no OpenGL on this machine
         pytest.skip(f"no rendering backend: {exc}")
+    env = UnknownObjectPokeEnv(**SMALL, render_mode="rgb_array")
+    env.reset(seed=0)
+    img = env.render()
     assert img.dtype == np.uint8 and img.ndim == 3 and img.shape[2] == 3
     assert img.std() > 0
     env.close()
