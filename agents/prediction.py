@@ -55,7 +55,7 @@ from scipy.stats import chi2
 from agents.base import Agent
 from poke_gym.belief.credal import possibility_expectation_bounds
 from poke_gym.belief.evidence import compute_evidence
-from poke_gym.belief.likelihood_rule import wilks_region
+from poke_gym.belief.likelihood_rule import edge_spacing, wilks_region
 from poke_gym.belief.observation import Observation
 from poke_gym.envs.experiment import enclosing_polygon, pose_error, result_observations
 from poke_gym.mechanics.wrench import validate_footprint
@@ -329,8 +329,11 @@ class BeliefView:
     theta : (s, 11) their physical parameters.
     log_lik : (s,) their cumulative log-likelihoods.
     subset : (s,) their indices among all particles.
-    theta_all : (n, 11) physical parameters of all particles (for the margin).
-    pad_factor : the filter's interval margin in particle standard deviations.
+    theta_all : (n, 11) physical parameters of all particles (for the spread).
+    pad_factor : the filter's ``pad_factor`` (multiplier of the rule's margin).
+    edge_gaps, edge_factor, sd_floor : the rule's margin (``LikelihoodRule.margin``: per
+        side the larger of ``edge_factor`` times the ``edge_spacing`` of the region's
+        particles over ``edge_gaps`` gaps and ``sd_floor`` population standard deviations).
     support : (11, 2) the prior's range of each parameter.
     n_history : observations already in the belief.
     jitter, length : the filter's evidence arguments.
@@ -345,6 +348,9 @@ class BeliefView:
     subset: NDArray[np.intp]
     theta_all: NDArray[np.float64]
     pad_factor: float
+    edge_gaps: int
+    edge_factor: float
+    sd_floor: float
     support: NDArray[np.float64]
     n_history: int
     jitter: float
@@ -394,6 +400,9 @@ def belief_view(belief: Any, level: float = 0.95, max_particles: int = 64) -> Be
     jitter, length = _ev_args(belief)
     return BeliefView(z=belief.coordinates[sub], theta=theta[sub], log_lik=ll[sub], subset=sub,
                       theta_all=theta, pad_factor=float(belief.options["pad_factor"]),
+                      edge_gaps=int(getattr(rule, "edge_gaps", 3)),
+                      edge_factor=float(getattr(rule, "edge_factor", 2.0)),
+                      sd_floor=float(getattr(rule, "sd_floor", 0.5)),
                       support=belief.prior.support(), n_history=len(belief.history),
                       jitter=jitter, length=length, region_extra=extra,
                       min_region=int(getattr(rule, "min_region", 8)))
@@ -405,11 +414,12 @@ def hypothetical_ratios(view: BeliefView, observations: list[Observation],
 
     The particles keep their places; each one's cumulative log-likelihood gains the profile
     log-likelihood of every new observation; the intervals are the range of the likelihood
-    region (as the likelihood rule computes it), padded by the filter's margin and clipped
-    to the prior's support. The margin is ``pad_factor`` times the standard deviation of all
-    particles weighted by their likelihood gain (the population after resampling; the
-    particles not scored are given the smallest gain of the scored ones), so without new
-    observations it is the filter's own margin for equal SMC weights.
+    region (as the likelihood rule computes it), padded by the rule's margin and clipped to
+    the prior's support. The margin is ``pad_factor`` times the larger of ``edge_factor``
+    times the :func:`edge_spacing` of the region's scored particles (they are thinned, so
+    this is somewhat wider than the filter's own) and ``sd_floor`` times the standard
+    deviation of all particles weighted by their likelihood gain (the population after
+    resampling; the particles not scored are given the smallest gain of the scored ones).
 
     Parameters
     ----------
@@ -435,11 +445,13 @@ def hypothetical_ratios(view: BeliefView, observations: list[Observation],
     w /= w.sum()
     mean = w @ view.theta_all
     std = np.sqrt(np.maximum(w @ (view.theta_all - mean) ** 2, 0.0))
-    pad = view.pad_factor * std
     mask = wilks_region(ll, level, view.min_region, view.region_extra)
+    inside = view.theta[mask]
+    pad = view.pad_factor * np.maximum(view.edge_factor * edge_spacing(inside, view.edge_gaps),
+                                       view.sd_floor * std[:, None])
     sup = view.support
-    lo = np.clip(view.theta[mask].min(axis=0) - pad, sup[:, 0], sup[:, 1])
-    hi = np.clip(view.theta[mask].max(axis=0) + pad, sup[:, 0], sup[:, 1])
+    lo = np.clip(inside.min(axis=0) - pad[:, 0], sup[:, 0], sup[:, 1])
+    hi = np.clip(inside.max(axis=0) + pad[:, 1], sup[:, 0], sup[:, 1])
     ratios = (hi - lo) / (sup[:, 1] - sup[:, 0])
     if spread:
         return np.stack([ratios, std / (sup[:, 1] - sup[:, 0])])

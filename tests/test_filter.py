@@ -18,7 +18,7 @@ from scipy.optimize import nnls
 from scipy.stats import chi2
 
 from poke_gym import PARAMETER_NAMES
-from poke_gym.belief.evidence import compute_evidence, hull_generators
+from poke_gym.belief.evidence import compute_evidence, hull_generators, jitter_floor
 from poke_gym.belief.filter import BoundedParticleFilter
 from poke_gym.belief.likelihood_rule import possibility_bounds
 from poke_gym.belief.observation import GRAVITY, Observation
@@ -248,11 +248,62 @@ def test_profile_likelihood_matches_piqp_and_public_hull():
                                            reference=None if vel is None else obs.position)
         np.testing.assert_allclose(np.sort(ev.vertices, axis=1), np.sort(public, axis=1),
                                    atol=1e-12)
+        floor = jitter_floor(obs, 1e-2, 0.1)  # the measurements' normaliser: one number
+        lognorm = -0.5 * (6 * np.log(2 * np.pi) + np.log(floor).sum())
         for k in range(z.shape[0]):
             d2 = _piqp_d2(ev.vertices[k], ev.wrench[k], ev.cov[k])
             assert ev.d2_min[k] == pytest.approx(d2, rel=1e-6, abs=1e-8)
-            lognorm = -0.5 * np.linalg.slogdet(2 * np.pi * ev.cov[k])[1]
             assert ev.log_lik_max[k] == pytest.approx(lognorm - d2 / 2, rel=1e-9, abs=1e-6)
+
+
+def test_the_normaliser_does_not_rank_particles_the_data_fit_equally():
+    """The profile likelihood's normaliser is that of the measurements (one number per
+    observation): particles whose wrench covariances differ (here by their mass) but whose
+    cones both hold the data get the same likelihood. The wrench-space density's
+    ``-0.5 log det(2 pi Sigma_k)`` would rank them (it differs by more than 0.1 here)."""
+    rng = np.random.default_rng(24)
+    box = _box(rng)
+    z = box.prior().sample(400, rng)
+    checked = 0
+    for obs in _pushes(box, rng, 6):
+        ev = compute_evidence(obs, z, 0, 1e-2, 0.1)
+        assert np.all(ev.log_norm == ev.log_norm[0])
+        fit = np.flatnonzero(ev.d2_min <= 1e-12)
+        if fit.size < 2:
+            continue
+        a, b = fit[np.argmin(z[fit, 0])], fit[np.argmax(z[fit, 0])]  # lightest, heaviest
+        wrench_norm = [-0.5 * np.linalg.slogdet(2 * np.pi * ev.cov[k])[1] for k in (a, b)]
+        if abs(wrench_norm[0] - wrench_norm[1]) < 0.1:
+            continue
+        assert ev.log_lik_max[a] == ev.log_lik_max[b]
+        checked += 1
+    assert checked >= 2  # the test did compare particles the old normaliser told apart
+
+
+def test_edge_spacing_and_margin_against_hand_computed_values():
+    """edge_spacing: the mean of the k outermost gaps of the distinct values; the likelihood
+    rule's margin: the larger of edge_factor times that (over the region) and sd_floor
+    population standard deviations."""
+    from poke_gym.belief.likelihood_rule import LikelihoodRule, edge_spacing
+
+    vals = np.array([[0.0, 5.0], [1.0, 5.0], [3.0, 5.0], [6.0, 5.0], [10.0, 5.0], [3.0, 5.0]])
+    sp = edge_spacing(vals, k=2)
+    assert sp[0] == pytest.approx([(3.0 - 0.0) / 2, (10.0 - 3.0) / 2])
+    assert np.array_equal(sp[1], [0.0, 0.0])  # one distinct value
+    assert edge_spacing(vals, k=10)[0] == pytest.approx([10.0 / 4, 10.0 / 4])
+    with pytest.raises(ValueError, match="k must be"):
+        edge_spacing(vals, k=0)
+    rule = LikelihoodRule(min_region=1, edge_gaps=2, edge_factor=2.0, sd_floor=0.5)
+    rule.reset(6)
+    rule.set_log_lik(np.array([0.0, 0.0, 0.0, 0.0, 0.0, -100.0]))  # the last one outside
+    w = np.full(6, 1 / 6)
+    std = np.sqrt(w @ (vals - w @ vals) ** 2)
+    got = rule.margin(vals, 0.95, w)
+    region = edge_spacing(vals[:5], k=2)
+    np.testing.assert_allclose(got, np.maximum(2.0 * region, 0.5 * std[:, None]))
+    assert got[1, 0] == pytest.approx(0.0, abs=1e-12)  # a constant column: no margin
+    iv = rule.intervals(vals, 0.95, np.array([[-100.0, 100.0]] * 2), got)
+    np.testing.assert_allclose(iv[0], [0.0 - got[0, 0], 10.0 + got[0, 1]])
 
 
 def test_true_object_is_consistent_with_its_pushes():
@@ -663,7 +714,7 @@ def test_cached_intervals_follow_every_change_of_the_belief(tmp_path, monkeypatc
     _, obs, f = _run(52, 32, 3)
 
     def fresh(filt, level=0.95):
-        return filt.rule.intervals(filt.particles, level, filt.prior.support(), filt._pad())
+        return filt.rule.intervals(filt.particles, level, filt.prior.support(), filt._pad(level))
 
     before = f.interval_array()
     out = f.interval_array()

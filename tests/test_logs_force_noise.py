@@ -78,7 +78,7 @@ def test_line_of_action_against_world_frame() -> None:
 
 def test_width_budget_nests_and_pads_by_the_filter_margin() -> None:
     """Wilks range inside the rule's region range inside the interval; the padding is the
-    filter's own margin (pad_factor population standard deviations) where nothing clips."""
+    filter's own margin (``BoundedParticleFilter.margin``) where nothing clips."""
     from poke_gym import PARAMETER_NAMES
     from training.fit_log import build_prior, run_filter, summarise, width_budget
 
@@ -88,7 +88,7 @@ def test_width_budget_nests_and_pads_by_the_filter_margin() -> None:
     assert not skipped
     iv, _ = summarise(filt, True, 0.95)
     budget = width_budget(filt, iv, 0.95)
-    margin = filt._pad()
+    margin = filt.margin(filt.particles, 0.95)
     for key in ("com_x", "com_y"):
         b = budget[key]
         (w0, w1), (r0, r1), (i0, i1) = b["wilks_range"], b["region_range"], iv[key]
@@ -96,7 +96,7 @@ def test_width_budget_nests_and_pads_by_the_filter_margin() -> None:
         assert 1 <= b["wilks_particles"] <= b["region_particles"] <= 48
         lo_box, hi_box = filt.prior.com_box[0], filt.prior.com_box[1]
         j = list(PARAMETER_NAMES).index(key)
-        if r0 - margin[j] > lo_box[j - 1]:  # not clipped by the prior's support
-            assert b["padding"][0] == pytest.approx(margin[j], rel=1e-9)
-        if r1 + margin[j] < hi_box[j - 1]:
-            assert b["padding"][1] == pytest.approx(margin[j], rel=1e-9)
+        if r0 - margin[j, 0] > lo_box[j - 1]:  # not clipped by the prior's support
+            assert b["padding"][0] == pytest.approx(margin[j, 0], rel=1e-9)
+        if r1 + margin[j, 1] < hi_box[j - 1]:
+            assert b["padding"][1] == pytest.approx(margin[j, 1], rel=1e-9)

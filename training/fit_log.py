@@ -127,8 +127,8 @@ def summarise(filt: BoundedParticleFilter, mass_known: bool,
     mu_m = parts[:, names.index("mu")] * parts[:, names.index("mass")]
     pr = filt.prior
     support = np.array([[pr.mu[0] * pr.mass[0], pr.mu[1] * pr.mass[1]]])  # the prior's range
-    pad = np.array([float(filt.options["pad_factor"]) * float(mu_m.std())])
-    lo_hi = filt.rule.intervals(mu_m[:, None], level, support, pad)[0]
+    lo_hi = filt.rule.intervals(mu_m[:, None], level, support,
+                                filt.margin(mu_m[:, None], level))[0]
     iv["mu_m"] = [float(lo_hi[0]), float(lo_hi[1])]
     if not mass_known:
         iv.pop("mu")

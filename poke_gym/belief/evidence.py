@@ -11,7 +11,8 @@ For ``n`` particles and one :class:`~poke_gym.belief.observation.Observation`:
 3. the profile likelihood: the nearest point of the cone ``{N h : N >= 0, h in hull}``
    (``cone_mahalanobis``, a non-negative least-squares problem), so both the pressure
    distribution and the normal force are profiled out;
-   ``log L = -d2 / 2 - 0.5 log det(2 pi Sigma)``.
+   ``log L = -d2 / 2 + c``, ``c`` one constant per observation (:func:`measurement_log_norm`:
+   the measurements' noise does not depend on the particle).
 
 With numba (a dependency; the numpy paths remain the fallback) steps 1 and 2-3 each run as
 one compiled pass over the particles: :func:`gaussian_part` (the formulas of
@@ -58,6 +59,7 @@ __all__ = [
     "gaussian_part",
     "hull_generators",
     "jitter_floor",
+    "measurement_log_norm",
     "profile_log_lik",
     "velocity_error_bound",
 ]
@@ -234,7 +236,8 @@ class Gaussian:
     wrench : (n, 6) implied table wrench (N, N m about each particle's COM), world frame.
     cov : (n, 6, 6) covariance including the jitter floor.
     com : (n, 3) world COM of each particle, m.
-    log_norm : (n,) ``-0.5 log det(2 pi cov)``; an upper bound of the log-likelihood.
+    log_norm : (n,) :func:`measurement_log_norm` (one value); an upper bound of the
+        log-likelihood.
     """
 
     wrench: NDArray[np.float64]
@@ -267,14 +270,42 @@ def gaussian_part(obs: Observation, z: NDArray[np.float64], jitter: float,
             float(GRAVITY), floor)
         if not np.all(ok):
             raise ValueError("compute_evidence: a wrench covariance is not positive definite")
-        return Gaussian(wrench=wrench, cov=cov, com=com, log_norm=-0.5 * (6 * _LOG_2PI + logdet))
+        return Gaussian(wrench=wrench, cov=cov, com=com,
+                        log_norm=np.full(mass.size, measurement_log_norm(floor)))
     tw = implied_table_wrench(obs, mass, z[:, 1:4], inertia, gravity=GRAVITY)
     cov = tw.cov + np.diag(floor)
     sign, logdet = np.linalg.slogdet(cov)
     if np.any(sign <= 0) or not np.all(np.isfinite(logdet)):
         raise ValueError("compute_evidence: a wrench covariance is not positive definite")
     return Gaussian(wrench=tw.wrench, cov=cov, com=tw.com,
-                    log_norm=-0.5 * (6 * _LOG_2PI + logdet))
+                    log_norm=np.full(mass.size, measurement_log_norm(floor)))
+
+
+def measurement_log_norm(floor: NDArray[np.float64]) -> float:
+    """The normaliser of an observation's profile likelihood: one number for every particle.
+
+    The data are the measured tip force, pose and accelerations; their noise does not depend
+    on the particle. A particle maps them to its own table wrench ``o_k = J_k y`` (linearised),
+    and ``d2 = (c - o_k)^T (J_k S_y J_k^T)^{-1} (c - o_k)`` with ``c`` the nearest cone point is
+    the smallest squared Mahalanobis distance, *in the measurements*, from the data to data
+    this particle could have produced. Profiling the true measurements out (as the filter
+    profiles everything indeterminate, DESIGN section 5) leaves ``exp(-d2 / 2)`` times a
+    constant of the measurement noise alone. The wrench-space density's
+    ``-0.5 log det(2 pi Sigma_k)`` would appear if the true kinematics were integrated out
+    under a flat prior instead; it grows as ``Sigma_k`` shrinks, i.e. for lighter particles
+    (their wrench is less sensitive to the acceleration noise), and on data every particle
+    fits it ranked them by mass: in 30 simulated episodes the truth fell outside the
+    likelihood region for mass in 5, by 1 to 2 (in ``-2 log`` units) per moving instant; with
+    this constant in none (docs/env.md).
+
+    The constant is ``-0.5 log det(2 pi diag(floor))``: any particle-independent number gives
+    the same belief; this one keeps ``log L`` on the scale of a 6-D Gaussian density.
+
+    Parameters
+    ----------
+    floor : (6,) the observation's :func:`jitter_floor` (positive).
+    """
+    return float(-0.5 * (6 * _LOG_2PI + np.sum(np.log(floor))))
 
 
 FUSED_GAUSSIAN: bool = True

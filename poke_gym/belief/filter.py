@@ -14,14 +14,16 @@ particle got there, so they stay meaningful after resampling.
 
 Intervals: the rule's interval per parameter (default: the range over the particles of a
 likelihood region containing the Wilks region), padded outward by ``pad_factor`` times the
-population's standard deviation in that parameter (the local particle spacing is of that
-order, and so is the move kernel's scale) and clipped to the prior's support. The padding errs
-toward the larger set: the particles inside a region rarely reach its boundary.
+rule's margin (:meth:`~poke_gym.belief.rules_base.UpdateRule.margin`; default rule: twice the
+local particle spacing at the region's edges, ``likelihood_rule.edge_spacing``) and clipped to
+the prior's support. The padding errs toward the larger set: the particles inside a region
+rarely reach its boundary.
 
 Cost: the observation history is kept (it is small) and every Metropolis proposal is scored
 against all of it, with exact early rejection (a proposal is dropped as soon as an upper bound
-of its target, ``log L_t <= -0.5 log det(2 pi Sigma_t)`` for the observations not yet
-evaluated, falls below its acceptance threshold), the most discriminating observations first.
+of its target, ``log L_t <= log_norm_t`` (``evidence.measurement_log_norm``) for the
+observations not yet evaluated, falls below its acceptance threshold), the most discriminating
+observations first.
 Each observation's hull generators are built once and shared by all particles; the moves
 score through :func:`~poke_gym.belief.evidence.profile_log_lik` (one compiled pass per batch,
 no hull-vertex arrays). The intervals are computed once per belief state.
@@ -425,13 +427,19 @@ class BoundedParticleFilter:
         self.degenerate = bool(bad)
 
     # ------------------------------------------------------------------ summaries
-    def _pad(self) -> NDArray[np.float64]:
-        """(11,) outward interval margin: ``pad_factor`` population std per parameter."""
-        vals = self.particles
+    def margin(self, values: NDArray[np.float64], level: float = 0.95) -> NDArray[np.float64]:
+        """(p, 2) outward interval margins (below, above) for per-particle ``values`` (n, p):
+        ``pad_factor`` times the rule's :meth:`~poke_gym.belief.rules_base.UpdateRule.margin`.
+        Any function of the particles can be padded like the parameters (fit_log pads mu m)."""
+        vals = np.asarray(values, dtype=np.float64)
+        if vals.ndim != 2 or vals.shape[0] != self._n:
+            raise ValueError(f"margin: expected ({self._n}, p) values, got {vals.shape}")
         w = normalised_weights(self._logw)
-        mean = w @ vals
-        std = np.sqrt(np.maximum(w @ (vals - mean) ** 2, 0.0))
-        return float(self.options["pad_factor"]) * std
+        return float(self.options["pad_factor"]) * self._rule.margin(vals, float(level), w)
+
+    def _pad(self, level: float = 0.95) -> NDArray[np.float64]:
+        """(11, 2) outward interval margins of the parameters (:meth:`margin`)."""
+        return self.margin(self.particles, level)
 
     def interval_array(self, level: float = 0.95) -> NDArray[np.float64]:
         """(11, 2) credal intervals in ``PARAMETER_NAMES`` order (physical units).
@@ -445,7 +453,7 @@ class BoundedParticleFilter:
         cache = self.__dict__.setdefault("_interval_cache", {})  # (pickles made before it)
         if key not in cache:
             cache[key] = self._rule.intervals(self.particles, key[0], self._support,
-                                              self._pad())
+                                              self._pad(key[0]))
         return cache[key].copy()
 
     def intervals(self, level: float = 0.95) -> dict[str, tuple[float, float]]:

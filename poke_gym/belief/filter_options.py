@@ -19,7 +19,7 @@ DEFAULT_OPTIONS: dict[str, float | int | bool] = {
     "always_move": True,  # n_moves sweeps even in an update that needed no resampling
     "max_stages": 60,  # tempering stages per update before flagging degeneracy
     "jitter": 1e-2,  # wrench covariance floor, relative to the force variance
-    "pad_factor": 3.0,  # interval padding, in population standard deviations
+    "pad_factor": 1.0,  # interval padding, in units of the rule's margin (UpdateRule.margin)
     "temperature": 1.0,  # particles placed on prior * L^(1/temperature) (>= 1: wider)
     "min_unique": 0.02,  # degenerate below this fraction of distinct particles
     "min_acceptance": 0.002,  # degenerate below this move acceptance rate

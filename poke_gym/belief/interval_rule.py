@@ -60,7 +60,7 @@ from numpy.typing import NDArray
 
 from poke_gym.belief.credal import credal_interval, posterior_bounds_log
 from poke_gym.belief.likelihood import hull_mahalanobis
-from poke_gym.belief.rules_base import Evidence, UpdateRule, register_rule
+from poke_gym.belief.rules_base import Evidence, UpdateRule, as_margin, register_rule
 
 __all__ = [
     "CoupledIntervalRule",
@@ -221,18 +221,17 @@ class _IntervalBase(UpdateRule):
     def intervals(self, values: Array, level: float, support: Array, pad: Array) -> Array:
         vals = np.asarray(values, dtype=np.float64)
         sup = np.asarray(support, dtype=np.float64)
-        pd = np.asarray(pad, dtype=np.float64)
         if vals.ndim != 2 or vals.shape[0] != self._lower.size:
             raise ValueError(f"values: expected ({self._lower.size}, p), got {vals.shape}")
         p = vals.shape[1]
-        if sup.shape != (p, 2) or pd.shape != (p,):
-            raise ValueError(f"support/pad: expected ({p}, 2) and ({p},), got {sup.shape}, "
-                             f"{pd.shape}")
+        if sup.shape != (p, 2):
+            raise ValueError(f"support: expected ({p}, 2), got {sup.shape}")
+        pd = as_margin(pad, p)
         out = np.empty((p, 2))
         for j in range(p):
             a, b = credal_interval(vals[:, j], self._lower, self._upper, level)
-            lo = max(a - abs(pd[j]), sup[j, 0])
-            hi = min(b + abs(pd[j]), sup[j, 1])
+            lo = max(a - pd[j, 0], sup[j, 0])
+            hi = min(b + pd[j, 1], sup[j, 1])
             out[j] = (min(lo, hi), max(lo, hi))
         return out
 

@@ -7,8 +7,9 @@ probability of ``{k}`` is ``pi_k``, its lower probability ``1 - max_{j != k} pi_
 ``k`` is the unique maximiser). A parameter's credal interval is an outer bound of the
 projection of the likelihood-ratio (Wilks) region ``-2 (l_k - l_max) <= chi2_1(level)``: the
 range over the particles of a larger likelihood region (``region_dof``, see
-:class:`LikelihoodRule`), padded outward by the filter's per-parameter margin and clipped to the
-prior's support. Its coverage is measured (``benchmarks.filter_study``), not assumed.
+:class:`LikelihoodRule`), padded outward by the local particle spacing at the region's edges
+(:func:`edge_spacing`) and clipped to the prior's support. Its coverage is measured
+(``benchmarks.filter_study``, ``benchmarks.env_coverage``, ``training.fit_log``), not assumed.
 """
 
 from __future__ import annotations
@@ -19,9 +20,15 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy.stats import chi2
 
-from poke_gym.belief.rules_base import Evidence, HistoryFn, UpdateRule, register_rule
+from poke_gym.belief.rules_base import (
+    Evidence,
+    HistoryFn,
+    UpdateRule,
+    as_margin,
+    register_rule,
+)
 
-__all__ = ["LikelihoodRule", "possibility_bounds", "wilks_region"]
+__all__ = ["LikelihoodRule", "edge_spacing", "possibility_bounds", "wilks_region"]
 
 
 def possibility_bounds(
@@ -81,6 +88,38 @@ def wilks_region(
     return mask
 
 
+def edge_spacing(values: NDArray[np.float64], k: int = 3) -> NDArray[np.float64]:
+    """Local particle spacing at both ends of each coordinate of a particle set.
+
+    For each column, the mean of the ``k`` outermost gaps between its distinct sorted values:
+    ``(x_(k+1) - x_(1)) / k`` below and ``(x_(m) - x_(m-k)) / k`` above (``k`` shrinks to
+    the number of gaps when fewer values are distinct). It estimates how far the set's true
+    edge lies beyond its outermost particle: for particles spread over a region, the gap
+    from the last particle to the edge is of the order of the last spacings.
+
+    Parameters
+    ----------
+    values : (n, p) the set's parameter values.
+    k : number of outermost gaps averaged (>= 1).
+
+    Returns
+    -------
+    (p, 2) spacings below and above (0 for a column with one distinct value).
+    """
+    vals = np.asarray(values, dtype=np.float64)
+    if vals.ndim != 2 or vals.shape[0] == 0 or not np.all(np.isfinite(vals)):
+        raise ValueError("edge_spacing: need a non-empty finite (n, p) array")
+    if int(k) < 1:
+        raise ValueError(f"edge_spacing: k must be >= 1, got {k}")
+    out = np.zeros((vals.shape[1], 2))
+    for j in range(vals.shape[1]):
+        u = np.unique(vals[:, j])
+        kk = min(int(k), u.size - 1)
+        if kk >= 1:
+            out[j] = ((u[kk] - u[0]) / kk, (u[-1] - u[-1 - kk]) / kk)
+    return out
+
+
 class LikelihoodRule(UpdateRule):
     """Relative profile likelihood as a possibility distribution over the particles.
 
@@ -96,21 +135,38 @@ class LikelihoodRule(UpdateRule):
         bound of the Wilks interval far more often than the range of the few particles
         inside it (the filter then pads it outward as well).
     slack : further room added to that threshold (>= 0).
+    edge_gaps, edge_factor, sd_floor : the margin (:meth:`margin`) per side is the larger
+        of ``edge_factor`` times the :func:`edge_spacing` of the region's particles over
+        their ``edge_gaps`` outermost gaps and ``sd_floor`` weighted population standard
+        deviations. The spacing covers the gap between the region's outermost particle and
+        its edge where particles fill the region; the floor covers weakly identified
+        coordinates (inertia), where the likelihood region reaches past the particle cloud
+        (a Monte Carlo probe found its points up to 0.5 sd beyond). Measured in
+        docs/filter_rules.md, "Interval margin".
     """
 
     name = "likelihood"
     maintain = True
 
-    def __init__(self, min_region: int = 8, region_dof: int = 11, slack: float = 0.0) -> None:
+    def __init__(self, min_region: int = 8, region_dof: int = 11, slack: float = 0.0,
+                 edge_gaps: int = 3, edge_factor: float = 2.0, sd_floor: float = 0.5) -> None:
         if int(min_region) < 1:
             raise ValueError("LikelihoodRule: min_region must be >= 1")
         if int(region_dof) < 1:
             raise ValueError("LikelihoodRule: region_dof must be >= 1")
         if not (np.isfinite(slack) and slack >= 0):
             raise ValueError("LikelihoodRule: slack must be finite and >= 0")
+        if int(edge_gaps) < 1:
+            raise ValueError("LikelihoodRule: edge_gaps must be >= 1")
+        for key, val in (("edge_factor", edge_factor), ("sd_floor", sd_floor)):
+            if not (np.isfinite(val) and val >= 0):
+                raise ValueError(f"LikelihoodRule: {key} must be finite and >= 0")
         self.min_region = int(min_region)
         self.slack = float(slack)
         self.region_dof = int(region_dof)
+        self.edge_gaps = int(edge_gaps)
+        self.edge_factor = float(edge_factor)
+        self.sd_floor = float(sd_floor)
         self.log_lik = np.zeros(0)
 
     def reset(self, n: int) -> None:
@@ -147,6 +203,15 @@ class LikelihoodRule(UpdateRule):
         extra = float(chi2.ppf(level, df=self.region_dof) - chi2.ppf(level, df=1))
         return wilks_region(self.log_lik, level, self.min_region, self.slack + extra)
 
+    def margin(self, values: NDArray[np.float64], level: float,
+               weights: NDArray[np.float64]) -> NDArray[np.float64]:
+        """(p, 2) per side the larger of ``edge_factor`` times the :func:`edge_spacing` of
+        the region's particles and ``sd_floor`` weighted population standard deviations."""
+        vals = np.asarray(values, dtype=np.float64)
+        edge = self.edge_factor * edge_spacing(vals[self.region_mask(level)], self.edge_gaps)
+        floor = self.sd_floor / self.margin_sd * super().margin(vals, level, weights)
+        return np.maximum(edge, floor)
+
     def intervals(
         self,
         values: NDArray[np.float64],
@@ -155,22 +220,29 @@ class LikelihoodRule(UpdateRule):
         pad: NDArray[np.float64],
     ) -> NDArray[np.float64]:
         vals = np.asarray(values, dtype=np.float64)
+        margin = as_margin(pad, vals.shape[1])
         inside = vals[self.region_mask(level)]
-        lo = inside.min(axis=0) - pad
-        hi = inside.max(axis=0) + pad
+        lo = inside.min(axis=0) - margin[:, 0]
+        hi = inside.max(axis=0) + margin[:, 1]
         lo = np.clip(lo, support[:, 0], support[:, 1])
         hi = np.clip(hi, support[:, 0], support[:, 1])
         return np.stack([lo, hi], axis=1)
 
     def state_dict(self) -> dict[str, NDArray[Any]]:
         return {"log_lik": self.log_lik.copy(), "min_region": np.array(self.min_region),
-                "slack": np.array(self.slack), "region_dof": np.array(self.region_dof)}
+                "slack": np.array(self.slack), "region_dof": np.array(self.region_dof),
+                "edge_gaps": np.array(self.edge_gaps), "edge_factor": np.array(self.edge_factor),
+                "sd_floor": np.array(self.sd_floor)}
 
     def load_state_dict(self, state: dict[str, NDArray[Any]]) -> None:
         self.log_lik = np.array(state["log_lik"], dtype=np.float64)
         self.min_region = int(state["min_region"])
         self.slack = float(state["slack"])
         self.region_dof = int(state["region_dof"])
+        if "edge_gaps" in state:  # (files saved before the edge margin keep the defaults)
+            self.edge_gaps = int(state["edge_gaps"])
+            self.edge_factor = float(state["edge_factor"])
+            self.sd_floor = float(state["sd_floor"])
 
     def diagnostics(self) -> dict[str, float]:
         if self.log_lik.size == 0:

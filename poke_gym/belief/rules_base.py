@@ -35,6 +35,7 @@ from numpy.typing import NDArray
 __all__ = [
     "Evidence",
     "UpdateRule",
+    "as_margin",
     "available_rules",
     "make_rule",
     "register_rule",
@@ -60,7 +61,9 @@ class Evidence:
         cone ``{N h : N >= 0, h in conv(vertices)}`` (the profile over the pressure
         distribution and the normal force; dimensionless).
     normal_force : (n,) the normal force N (N) at that nearest point.
-    log_norm : (n,) ``-0.5 * log det(2 pi cov)``, the Gaussian normaliser.
+    log_norm : (n,) the profile likelihood's normaliser, the same for every particle
+        (``evidence.measurement_log_norm``: the measurements' noise does not depend on the
+        particle; ``cov`` enters through ``d2_min`` only).
     log_lik_max : (n,) profile log-likelihood ``log_norm - d2_min / 2``.
     motion : the observation's motion case (``Observation.motion``).
     index : position of the observation in the filter's history (0 = first).
@@ -129,6 +132,30 @@ class UpdateRule(ABC):
         """
         raise NotImplementedError(f"rule {self.name!r} does not support particle moves")
 
+    margin_sd: float = 3.0
+    """Default outward margin of :meth:`margin`, in population standard deviations."""
+
+    def margin(self, values: NDArray[np.float64], level: float,
+               weights: NDArray[np.float64]) -> NDArray[np.float64]:
+        """Outward margin the intervals are padded by: ``margin_sd`` weighted population
+        standard deviations per parameter (rules that know their set override this).
+
+        Parameters
+        ----------
+        values : (n, p) physical parameter values of the particles.
+        level : credibility level of the intervals.
+        weights : (n,) normalised SMC weights of the particles.
+
+        Returns
+        -------
+        (p, 2) margins below and above (>= 0, physical units).
+        """
+        vals = np.asarray(values, dtype=np.float64)
+        w = np.asarray(weights, dtype=np.float64)
+        mean = w @ vals
+        std = np.sqrt(np.maximum(w @ (vals - mean) ** 2, 0.0))
+        return np.repeat((float(self.margin_sd) * std)[:, None], 2, axis=1)
+
     @abstractmethod
     def bounds(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Per-particle probability bounds.
@@ -154,8 +181,9 @@ class UpdateRule(ABC):
             SI units, body frame).
         level : credibility level in (0, 1), e.g. 0.95.
         support : (p, 2) the prior's range of each parameter; results are clipped to it.
-        pad : (p,) an outward margin per parameter the filter suggests (the local particle
-            spacing / the move kernel's scale in that coordinate, physical units).
+        pad : (p, 2) outward margins below and above per parameter (physical units), or
+            (p,) for the same on both sides: the filter passes ``pad_factor`` times
+            :meth:`margin`.
 
         Returns
         -------
@@ -231,3 +259,21 @@ def _load_builtin_rules() -> None:
         interval_rule,  # noqa: F401  (registers the interval rules)
         likelihood_rule,  # noqa: F401  (registers "likelihood")
     )
+
+
+def as_margin(pad: NDArray[np.float64], p: int) -> NDArray[np.float64]:
+    """``pad`` as a (p, 2) array of non-negative margins (below, above).
+
+    Raises
+    ------
+    ValueError
+        If ``pad`` is neither (p,) nor (p, 2), or holds a negative or non-finite margin.
+    """
+    arr = np.asarray(pad, dtype=np.float64)
+    if arr.shape == (p,):
+        arr = np.repeat(arr[:, None], 2, axis=1)
+    if arr.shape != (p, 2):
+        raise ValueError(f"pad: expected ({p},) or ({p}, 2), got {arr.shape}")
+    if not (np.all(np.isfinite(arr)) and np.all(arr >= 0.0)):
+        raise ValueError("pad: margins must be finite and >= 0")
+    return arr
