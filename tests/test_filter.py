@@ -567,7 +567,8 @@ def test_failure_inside_maintenance_leaves_belief_untouched(monkeypatch, fail_at
     f.update(obs[0])
     before = _state(f)
     real = filter_module.compute_evidence
-    real_profile = filter_module.profile_log_lik  # what the moves and recovery call
+    real_profile = filter_module.profile_log_lik  # what the recovery calls
+    real_warm = filter_module.profile_log_lik_warm  # what the moves call
     calls = {"n": 0}
 
     def failing_with(fn):
@@ -580,6 +581,7 @@ def test_failure_inside_maintenance_leaves_belief_untouched(monkeypatch, fail_at
 
     monkeypatch.setattr(filter_module, "compute_evidence", failing_with(real))
     monkeypatch.setattr(filter_module, "profile_log_lik", failing_with(real_profile))
+    monkeypatch.setattr(filter_module, "profile_log_lik_warm", failing_with(real_warm))
     with pytest.raises(ValueError, match="injected"):
         f.update(obs[1])
     assert calls["n"] >= fail_at  # the failure did happen inside the maintenance
@@ -590,6 +592,7 @@ def test_failure_inside_maintenance_leaves_belief_untouched(monkeypatch, fail_at
     _assert_same_state(before, _state(f))
     monkeypatch.setattr(filter_module, "compute_evidence", real)
     monkeypatch.setattr(filter_module, "profile_log_lik", real_profile)
+    monkeypatch.setattr(filter_module, "profile_log_lik_warm", real_warm)
     f.update(obs[1])  # and the belief still works afterwards
     assert len(f.history) == 2
 
@@ -734,6 +737,7 @@ def test_cached_intervals_follow_every_change_of_the_belief(tmp_path, monkeypatc
 
     with monkeypatch.context() as m:  # an update that fails inside its moves
         m.setattr(filter_module, "profile_log_lik", failing)
+        m.setattr(filter_module, "profile_log_lik_warm", failing)
         with pytest.raises(ValueError, match="injected"):
             f.update(obs[2])
     assert np.array_equal(f.interval_array(), kept)

@@ -68,6 +68,8 @@ class NearestResult:
         meaningless and the caller must solve that case another way).
     far2 : (n,) array or None, the largest squared norm of a vertex relative to the target (the
         farthest point of the hull), where the solver computed it on the way.
+    active : (n, d) int16 array or None, the final active set of each case (sorted generator
+        indices, -1 padded; all -1 where not ``ok``), where the cone solver reports it.
     """
 
     weights: NDArray[np.float64]
@@ -75,6 +77,7 @@ class NearestResult:
     d2_lower: NDArray[np.float64]
     ok: NDArray[np.bool_]
     far2: NDArray[np.float64] | None = None
+    active: NDArray[np.int16] | None = None
 
 
 def centre_and_whiten(
@@ -219,6 +222,7 @@ def cone_nearest(
     target: NDArray[np.float64],
     max_major: int | None = None,
     engine: str | None = None,
+    start: NDArray[np.integer] | None = None,
 ) -> NearestResult:
     """Nearest point of the cone ``{sum_j mu_j a_j : mu >= 0}`` to ``target``.
 
@@ -228,18 +232,36 @@ def cone_nearest(
     target : (n, d) array, the target point, whitened units.
     max_major : cap on major iterations (default ``3 m + 20``).
     engine : ``"numba"`` or ``"numpy"``; default :data:`ENGINE`.
+    start : (n, d) int array or None: per case a guess of the active set (generator
+        indices, -1 padded) to warm-start the compiled solver from (least squares on it,
+        minus the generators of non-positive weight, starts the solve; the optimality test
+        that ends the solve is the same, so a wrong guess only costs time). The numpy engine
+        ignores it.
 
     Returns
     -------
     NearestResult
-        ``weights`` are ``mu`` (>= 0, any sum); ``d2_lower`` equals ``d2``.
+        ``weights`` are ``mu`` (>= 0, any sum); ``d2_lower`` equals ``d2``; with the numba
+        engine ``active`` holds the final active sets (n, d) (sorted, -1 padded; None for
+        more than 32768 generators).
+
+    Raises
+    ------
+    ValueError
+        If ``start`` is not (n, d).
     """
     cap = 3 * points.shape[1] + 20 if max_major is None else max_major
+    n, _, d = points.shape
+    if start is not None and np.shape(start) != (n, d):
+        raise ValueError(f"cone_nearest: start must be ({n}, {d}), got {np.shape(start)}")
     if _engine(engine) == "numba":
-        mu, d2, ok = _jit.cone_batch(
+        warm = (np.empty((0, d), dtype=np.int64) if start is None
+                else np.ascontiguousarray(start, dtype=np.int64))
+        mu, d2, ok, act = _jit.cone_batch(
             np.ascontiguousarray(points, dtype=np.float64),
             np.ascontiguousarray(target, dtype=np.float64),
-            RTOL, ATOL, LOOSE_RTOL, LOOSE_ATOL, cap)
-        return NearestResult(mu, d2, d2.copy(), ok)
+            RTOL, ATOL, LOOSE_RTOL, LOOSE_ATOL, cap, warm)
+        fits = points.shape[1] - 1 <= np.iinfo(np.int16).max  # indices an int16 can hold
+        return NearestResult(mu, d2, d2.copy(), ok, active=act if fits else None)
     mu, d2, ok = cone_numpy(points, target, cap, _TOL)
     return NearestResult(mu, d2, d2.copy(), ok)

@@ -41,11 +41,8 @@ from poke_gym.mechanics.rigid import table_velocity_field
 from poke_gym.mechanics.wrench import friction_generators, wrenches_from_generators
 
 try:  # the fused kernels need numba (as the compiled solvers of active_set do)
-    from poke_gym.belief.evidence_jit import (
-        _cone_features_batch,
-        _gaussian_batch,
-        _vertices_batch,
-    )
+    from poke_gym.belief.evidence_jit import _gaussian_batch, _vertices_batch
+    from poke_gym.belief.nearest_jit import cone_features_batch
 
     _HAVE_JIT = True
 except ImportError:  # pragma: no cover - depends on the environment
@@ -61,6 +58,7 @@ __all__ = [
     "jitter_floor",
     "measurement_log_norm",
     "profile_log_lik",
+    "profile_log_lik_warm",
     "velocity_error_bound",
 ]
 
@@ -359,7 +357,7 @@ def compute_evidence(
     mus = np.exp(z[:, 4])
     verts = _vertices(gen.features, g.com, mus)
     fused = _fused_cone_d2(gen.features, g.com, mus, g.wrench, g.cov)
-    d2, normal = _cone_d2(verts, g.wrench, g.cov) if fused is None else fused
+    d2, normal = _cone_d2(verts, g.wrench, g.cov) if fused is None else fused[:2]
     loglik = g.log_norm - 0.5 * d2
     if not (np.all(np.isfinite(loglik)) and np.all(np.isfinite(verts))):
         raise ValueError("compute_evidence: non-finite likelihood (check the observation)")
@@ -384,8 +382,9 @@ def profile_log_lik(
     formed from the generator features, whitened and handed to the Lawson-Hanson kernel in
     one compiled pass (the same expressions and kernels as ``wrenches_from_generators``,
     ``cone_mahalanobis`` and its whitener); the cases the kernel does not certify (or that
-    overflow) go to the general path, alone. This is what the filter's Metropolis moves
-    call for every proposal and stored observation.
+    overflow) go to the general path, alone. :func:`profile_log_lik_warm` is the same with
+    warm-started solves (what the filter's Metropolis moves call for every proposal and
+    stored observation).
 
     Parameters
     ----------
@@ -405,19 +404,64 @@ def profile_log_lik(
     ValueError
         As :func:`compute_evidence`.
     """
+    return profile_log_lik_warm(obs, z, jitter, length, generators, gaussian)[:2]
+
+
+def profile_log_lik_warm(
+    obs: Observation,
+    z: NDArray[np.float64],
+    jitter: float,
+    length: float,
+    generators: HullGenerators,
+    gaussian: Gaussian | None = None,
+    start: NDArray[np.integer] | None = None,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.int16]]:
+    """:func:`profile_log_lik` with warm-started Lawson-Hanson solves.
+
+    ``start[k]`` is a guess of particle k's active set (generator indices of
+    ``generators.features``, -1 padded), typically the final set of a nearby particle (a
+    Metropolis proposal's parent) for the same observation. The solve starts from least
+    squares on the guess, or on what is left of it after dropping the generators of
+    non-positive weight (cold if nothing is left or the guess is invalid); the optimality
+    test that ends it is the same as without a guess, and the kernel's weights
+    depend only on the final active set, so the answer equals a cold solve's whenever both
+    end on the same set (the generic case: a unique optimum) and is certified to the same
+    tolerance otherwise. A wrong, stale or invalid guess only costs time.
+
+    Parameters
+    ----------
+    obs, z, jitter, length, generators, gaussian : as :func:`profile_log_lik`.
+    start : (n, 6) int array of warm-start sets, or None (cold starts).
+
+    Returns
+    -------
+    log_lik_max, d2_min : as :func:`profile_log_lik`.
+    active : (n, 6) int16, the final active sets (sorted, -1 padded; all -1 for a case the
+        general path answered).
+
+    Raises
+    ------
+    ValueError
+        As :func:`compute_evidence`, or if ``start`` is not (n, 6).
+    """
     z = np.asarray(z, dtype=np.float64)
+    if start is not None and np.shape(start) != (z.shape[0], 6):
+        raise ValueError(f"profile_log_lik_warm: start must be ({z.shape[0]}, 6), got "
+                         f"{np.shape(start)}")
     g = gaussian_part(obs, z, jitter, length) if gaussian is None else gaussian
     mus = np.exp(z[:, 4])
-    fused = _fused_cone_d2(generators.features, g.com, mus, g.wrench, g.cov)
+    fused = _fused_cone_d2(generators.features, g.com, mus, g.wrench, g.cov, start,
+                           normal=False)
     if fused is None:  # the general path (vertices materialised; piqp for uncertified cases)
         verts = wrenches_from_generators(generators.features, g.com, mus)
         d2, _ = _cone_d2(verts, g.wrench, g.cov)
+        active = np.full((z.shape[0], 6), -1, dtype=np.int16)
     else:
-        d2 = fused[0]
+        d2, _, active = fused
     loglik = g.log_norm - 0.5 * d2
     if not np.all(np.isfinite(loglik)):
         raise ValueError("compute_evidence: non-finite likelihood (check the observation)")
-    return loglik, d2
+    return loglik, d2, active
 
 
 def _vertices(features: NDArray[np.float64], com: NDArray[np.float64],
@@ -437,13 +481,16 @@ def _vertices(features: NDArray[np.float64], com: NDArray[np.float64],
 def _fused_cone_d2(
     features: NDArray[np.float64], com: NDArray[np.float64], mus: NDArray[np.float64],
     point: NDArray[np.float64], cov: NDArray[np.float64],
-) -> tuple[NDArray[np.float64], NDArray[np.float64]] | None:
+    start: NDArray[np.integer] | None = None, normal: bool = True,
+) -> tuple[NDArray[np.float64], NDArray[np.float64] | None, NDArray[np.int16]] | None:
     """``_cone_d2(wrenches_from_generators(features, com, mus), point, cov)`` (squared
     distances (n,) and normal forces (n,)), bit for bit: one compiled pass, and the general
     path (``cone_mahalanobis``: certified NNLS or piqp) for the cases the kernel does not
-    certify, as that path treats them case by case. None when ``_cone_d2`` must do the whole
-    batch (no numba, a non-finite input, a covariance the whitener refuses, or a fallback
-    solver failing, after which ``_cone_d2`` redoes every case on its own)."""
+    certify, as that path treats them case by case; third, the final active sets (n, 6)
+    (-1 padded, all -1 for the general path's cases). ``start`` (n, 6): warm-start sets (see
+    :func:`profile_log_lik_warm`). None when ``_cone_d2`` must do the whole batch (no numba,
+    a non-finite input, a covariance the whitener refuses, or a fallback solver failing,
+    after which ``_cone_d2`` redoes every case on its own)."""
     if not _HAVE_JIT or not active_set.fused_available():
         return None
     n = com.shape[0]
@@ -457,20 +504,32 @@ def _fused_cone_d2(
         return None
     m = features.shape[0]
     cap = 3 * m + 20 if _lik._MAX_MAJOR is None else _lik._MAX_MAJOR
-    d2, weights, ok = _cone_features_batch(
-        np.ascontiguousarray(features, dtype=np.float64),
+    warm = _NO_START if start is None or m - 1 > _MAX_WARM_INDEX else np.ascontiguousarray(
+        start, dtype=np.int16)
+    d2, weights, ok, active = cone_features_batch(
+        np.ascontiguousarray(np.asarray(features, dtype=np.float64).T),
         np.ascontiguousarray(com, dtype=np.float64), np.ascontiguousarray(mus),
         np.ascontiguousarray(point, dtype=np.float64), wt, active_set.RTOL, active_set.ATOL,
-        active_set.LOOSE_RTOL, active_set.LOOSE_ATOL, cap, float(_lik._MAX_WHITENED))
+        active_set.LOOSE_RTOL, active_set.LOOSE_ATOL, cap, float(_lik._MAX_WHITENED), warm,
+        bool(normal))
+    if m - 1 > _MAX_WARM_INDEX:  # indices beyond int16: no sets kept
+        active[:] = -1
     bad = np.flatnonzero(~ok)
     if bad.size:  # uncertified (or overflowing) cases: the general path, for them alone
         verts = wrenches_from_generators(features, com[bad], mus[bad])
         try:
-            d2[bad], weights[bad] = cone_mahalanobis(verts, point[bad], cov[bad],
-                                                     return_weights=True)
+            d2_bad, w_bad = cone_mahalanobis(verts, point[bad], cov[bad], return_weights=True)
         except RuntimeError:  # _cone_d2 then redoes the whole batch case by case, as before
             return None
-    return np.maximum(d2, 0.0), weights.sum(axis=1)
+        d2[bad] = d2_bad
+        if normal:
+            weights[bad] = w_bad
+    return np.maximum(d2, 0.0), weights.sum(axis=1) if normal else None, active
+
+
+_NO_START = np.empty((0, 6), dtype=np.int16)
+_MAX_WARM_INDEX = int(np.iinfo(np.int16).max)
+"""Largest generator index the int16 warm-start sets can hold."""
 
 
 def _cone_d2(

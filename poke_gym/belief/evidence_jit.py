@@ -1,15 +1,16 @@
 """Compiled (numba) kernels of :mod:`poke_gym.belief.evidence`: the per-particle Newton-Euler
-wrench with its covariance and log-determinant, and the fused hull-vertex / whitening /
-Lawson-Hanson pass. Imported only when numba is available; the numpy paths in ``evidence``
-compute the same quantities (tested to agree)."""
+wrench with its covariance and log-determinant, and the hull vertices. Imported only when numba
+is available; the numpy paths in ``evidence`` compute the same quantities (tested to agree).
+
+The fused hull-vertex / whitening / Lawson-Hanson pass lives in
+:mod:`poke_gym.belief.nearest_jit` (``cone_features_batch``), in the file of the solver it
+inlines: numba's on-disk cache is keyed by the defining file's contents only, so a kernel here
+calling a solver there would be served stale after a change of the solver."""
 
 from __future__ import annotations
 
 import numpy as np
 from numba import njit
-
-from poke_gym.belief.nearest_jit import _cone_one
-from poke_gym.belief.whiten_jit import whiten_case
 
 
 @njit(cache=True, error_model="numpy")
@@ -156,35 +157,3 @@ def _vertices_batch(phi, com, mus):
     for i in range(n):
         _unit_wrenches(phi, com[i, 0], com[i, 1], com[i, 2], mus[i], out[i])
     return out
-
-@njit(cache=True, error_model="numpy")
-def _cone_features_batch(phi, com, mus, p, wt, rtol, atol, lrtol, latol, cap, limit):
-    """Per case: the unit-normal wrenches of ``wrenches_from_generators`` (same
-    expressions), whitened by ``whiten_case`` and solved by ``_cone_one``, as
-    ``cone_batch_raw`` does with materialised vertices. Returns d2 (n,), the weights
-    (n, m) and ok (n,) (False also for an overflowing case)."""
-    n, m, d = com.shape[0], phi.shape[0], 6
-    d2 = np.zeros(n)
-    ok = np.zeros(n, dtype=np.bool_)
-    mu = np.zeros((n, m))
-    v = np.empty((m, d))
-    a = np.empty((m, d))
-    t = np.empty(d)
-    an = np.zeros(m)
-    at = np.empty((d, m))
-    sc = np.empty(m)
-    idx = np.empty(d + 2, dtype=np.int64)
-    work = np.zeros((4, d + 2))
-    h = np.zeros((d + 2, d + 2))
-    r = np.zeros(d)
-    for i in range(n):
-        _unit_wrenches(phi, com[i, 0], com[i, 1], com[i, 2], mus[i], v)
-        w = wt[i] if wt.shape[0] > 1 else wt[0]
-        big = whiten_case(v, p[i], w, False, a, t)
-        if not big <= limit:
-            continue
-        for c in range(d):
-            t[c] = -t[c]  # whiten_case gave (0 - p) @ w
-        d2[i], ok[i] = _cone_one(a, t, rtol, atol, lrtol, latol, cap, mu[i], an, idx, work,
-                                 h, r, at, sc)
-    return d2, mu, ok

@@ -25,8 +25,11 @@ of its target, ``log L_t <= log_norm_t`` (``evidence.measurement_log_norm``) for
 observations not yet evaluated, falls below its acceptance threshold), the most discriminating
 observations first.
 Each observation's hull generators are built once and shared by all particles; the moves
-score through :func:`~poke_gym.belief.evidence.profile_log_lik` (one compiled pass per batch,
-no hull-vertex arrays). The intervals are computed once per belief state.
+score through :func:`~poke_gym.belief.evidence.profile_log_lik_warm` (one compiled pass per
+batch, no hull-vertex arrays), each proposal's Lawson-Hanson solves warm-started from its
+parent's last active sets (kept per particle and observation, carried through resampling and
+acceptance; a hint only: the answers are the cold solves' to the last bit in the generic case,
+see ``profile_log_lik_warm``). The intervals are computed once per belief state.
 
 Degeneracy and recovery: after each update the filter is flagged ``degenerate`` if fewer than
 ``min_unique`` (fraction) of the particles are distinct, the tempering hit ``max_stages``, or
@@ -57,6 +60,7 @@ from poke_gym.belief.evidence import (
     gaussian_part,
     hull_generators,
     profile_log_lik,
+    profile_log_lik_warm,
 )
 from poke_gym.belief.filter_options import DEFAULT_OPTIONS, check_options
 from poke_gym.belief.likelihood_rule import LikelihoodRule
@@ -135,6 +139,10 @@ class BoundedParticleFilter:
         self._z = prior.sample(n, rng)
         self._logw = np.zeros(n)
         self._per_obs = np.zeros((n, 0))  # (n, T) log-likelihood of each observation
+        # (n, T, 6) the last Lawson-Hanson active set of each particle and observation (-1
+        # padded), warm starts for its Metropolis proposals' solves; a hint only (the answers
+        # do not depend on it, see profile_log_lik_warm), carried along like _per_obs
+        self._active = np.full((n, 0, 6), -1, dtype=np.int16)
         self._history: list[Observation] = []
         self._gens: list[HullGenerators] = []
         self._rule.reset(n)
@@ -308,6 +316,7 @@ class BoundedParticleFilter:
                 break
             idx = systematic_resample(self._logw, self.rng)
             self._z, self._per_obs = self._z[idx], self._per_obs[idx]
+            self._active = self._warm_sets()[idx]
             self._logw = np.zeros(n)
             self._rule_select(idx)
             moves += self._moves(w0 + beta * dw, acc)
@@ -337,24 +346,57 @@ class BoundedParticleFilter:
             count += 1
         return count
 
+    def _warm_sets(self) -> NDArray[np.int16]:
+        """The warm-start sets (n, T, 6), fitted to the current particles and history: new
+        observations get empty (-1) sets, a mismatched array (a belief loaded from a file,
+        or unpickled from before the sets existed) is replaced by empty ones. The sets are
+        hints only (see ``_move``); seeding a new observation's sets from the previous one's
+        would save ~10% of the solver's time but lets a continued run's bits depend on sets
+        that :meth:`save` does not store."""
+        n, t = self._per_obs.shape
+        act = getattr(self, "_active", None)
+        if act is None or act.ndim != 3 or act.shape[0] != n or act.shape[1] > t:
+            act = np.full((n, 0, 6), -1, dtype=np.int16)
+        if act.shape[1] < t:
+            act = np.concatenate([act, np.full((n, t - act.shape[1], 6), -1, np.int16)], axis=1)
+        return act
+
     def _move(self, w: NDArray[np.float64]) -> float:
-        """One Metropolis sweep targeting ``prior * exp(per_obs @ w)``; returns the rate."""
-        cache: dict[str, NDArray[np.float64]] = {}
+        """One Metropolis sweep targeting ``prior * exp(per_obs @ w)``; returns the rate.
+
+        Each proposal's solves start from its parent's last active sets; a particle keeps
+        the sets of its accepted proposal (or of a rejected one at an observation where it
+        had none)."""
+        cache: dict[str, NDArray[Any]] = {}
         spread = np.std(self._per_obs, axis=0) * w
         order = np.argsort(-spread, kind="stable")  # most discriminating observations first
+        warm = self._warm_sets()
+
+        def inside(zv: NDArray[np.float64]) -> NDArray[np.bool_]:
+            cache["valid"] = self.prior.contains(zv)
+            return cache["valid"]
 
         def score(zv: NDArray[np.float64], thr: NDArray[np.float64]) -> NDArray[np.float64]:
             log_prior = self.prior.log_density(zv)
-            per, alive = self._score(zv, thr - log_prior, w, order)
-            cache["per"] = per
+            sets = warm[np.flatnonzero(cache["valid"])]  # the parents' (a new array)
+            per, alive = self._score(zv, thr - log_prior, w, order, sets)
+            cache["per"], cache["sets"] = per, sets
             return np.where(alive, per @ w + log_prior, -np.inf)
 
         current = self._per_obs @ w + self.prior.log_density(self._z)
         z_new, _, accepted, valid = self._kernel.sweep(
-            self._z, current, score, self.prior.contains, self.rng
+            self._z, current, score, inside, self.rng
         )
+        pos = np.cumsum(valid) - 1  # row of each valid proposal in the cache
+        if np.any(valid):
+            rows = np.flatnonzero(valid)
+            sets = cache["sets"]
+            take = accepted[rows, None] | (warm[rows, :, 0] < 0)  # (k, T)
+            new_warm = warm.copy()
+            new_warm[rows] = np.where(take[:, :, None], sets, warm[rows])
+            warm = new_warm
+        self._active = warm
         if np.any(accepted):
-            pos = np.cumsum(valid) - 1  # row of each valid proposal in the cache
             per_obs = self._per_obs.copy()
             per_obs[accepted] = cache["per"][pos[accepted]]
             self._per_obs = per_obs
@@ -364,7 +406,7 @@ class BoundedParticleFilter:
 
     def _score(
         self, zv: NDArray[np.float64], thr: NDArray[np.float64], w: NDArray[np.float64],
-        order: NDArray[np.intp],
+        order: NDArray[np.intp], sets: NDArray[np.int16] | None = None,
     ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
         """Per-observation log-likelihoods of proposals, with exact early rejection.
 
@@ -372,7 +414,9 @@ class BoundedParticleFilter:
         ``sum_t w_t log_norm_t - sum_{t done} w_t d2_t / 2`` bounds the target from above;
         a proposal is dropped as soon as that bound falls to its threshold (it would be
         rejected anyway). Returns ``(per (k, T), alive (k,))``; rows with ``alive`` are
-        complete.
+        complete. ``sets`` (k, T, 6), if given, holds warm-start active sets for the solves
+        (:func:`~poke_gym.belief.evidence.profile_log_lik_warm`) and receives, in place, the
+        final sets of every solve done here (the others are left as they were).
         """
         k, n_obs = zv.shape[0], len(self._history)
         inertia = inertia_matrix(zv)
@@ -387,8 +431,12 @@ class BoundedParticleFilter:
             g = gauss[t]
             sub = Gaussian(wrench=g.wrench[rows], cov=g.cov[rows], com=g.com[rows],
                            log_norm=g.log_norm[rows])
-            loglik, d2 = profile_log_lik(self._history[t], zv[rows], *self._ev_args(),
-                                         generators=self._gens[t], gaussian=sub)
+            start = None if sets is None else sets[rows, t]
+            loglik, d2, act = profile_log_lik_warm(self._history[t], zv[rows], *self._ev_args(),
+                                                   generators=self._gens[t], gaussian=sub,
+                                                   start=start)
+            if sets is not None:
+                sets[rows, t] = act
             per[rows, t] = loglik
             bound[rows] -= 0.5 * w[t] * d2
             alive[rows] = bound[rows] > thr[rows]

@@ -30,7 +30,7 @@ from poke_gym.estimation import (
 from poke_gym.geometry import GeometryBounds
 from poke_gym.mechanics.wrench import validate_footprint
 from poke_gym.sim import BehaviourResult, DepthImage, SensorNoise
-from poke_gym.sim.shapes import quat_to_mat, to_marker_frame
+from poke_gym.sim.shapes import quat_to_mat, quat_to_mats, to_marker_frame
 
 Pose = tuple[NDArray[np.float64], NDArray[np.float64]]
 
@@ -323,7 +323,7 @@ def result_observations(result: BehaviourResult, geom: GeometryBounds, noise: Se
     contact_cov = np.diag((np.asarray(noise.tip_pos, dtype=np.float64) * scale) ** 2
                           + result.tip_radius ** 2 / 3.0)
     err = pose_error(noise, cfg, st.block)
-    rot = np.array([quat_to_mat(q) for q in st.marker_quat])
+    rot = quat_to_mats(st.marker_quat)  # (the same bits as row by row)
     foot = _footprints(geom, st.marker_pos, rot, z_tol=err + 1e-3, pad=err)
     kin = estimate_kinematics(st.times, st.marker_pos, st.marker_quat,
                               np.asarray(noise.marker_pos) * scale,

@@ -101,7 +101,8 @@ class Recorder:
             self._alloc(2 * self._cap)
         b = self._buf
         ctrl = self._ctrl
-        ctrl[:] = np.minimum(np.maximum(target, self._lo), self._hi)  # = np.clip, cheaper
+        np.maximum(target, self._lo, out=ctrl)  # = np.clip, cheaper, into MjData's ctrl
+        np.minimum(ctrl, self._hi, out=ctrl)
         b["time"][i] = d.time
         b["qpos"][i] = self._qpos
         b["qvel"][i] = self._qvel
@@ -110,7 +111,7 @@ class Recorder:
         # MuJoCo flags a NaN, inf or huge qpos, qvel or qacc with a warning (mj_checkPos,
         # mj_checkVel, mj_checkAcc); the state an integration step leaves is checked at the
         # next step, and the last one by :meth:`arrays`.
-        if self._warnings.any():
+        if np.count_nonzero(self._warnings):  # (cheaper than .any() on 8 ints)
             check_stable(d, self.where)
         b["qacc"][i] = self._qacc
         force, point = tip_contact(m, d, self._tip_geom, self.ix.geoms, self._mask)

@@ -7,6 +7,7 @@ an explicit ``np.random.Generator``.
 
 from __future__ import annotations
 
+import sys
 from dataclasses import dataclass, field
 
 import mujoco
@@ -110,6 +111,11 @@ def noisy_quats(q: NDArray[np.float64], std: NDArray[np.float64], rng: np.random
     return np.where(out[:, :1] < 0, -out, out)
 
 
+def _int32_bytes(value: int) -> bytes:
+    """The bytes of ``value`` as a native-order int32 (a geom id as MuJoCo stores it)."""
+    return int(value).to_bytes(4, sys.byteorder, signed=True)
+
+
 def tip_contact(model: mujoco.MjModel, data: mujoco.MjData, tip_geom: int,
                 object_geoms: NDArray[np.int64], object_mask: NDArray[np.bool_] | None = None
                 ) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
@@ -138,23 +144,34 @@ def tip_contact(model: mujoco.MjModel, data: mujoco.MjData, tip_geom: int,
         object_mask = np.zeros(model.ngeom, dtype=bool)
         object_mask[np.asarray(object_geoms, dtype=np.int64)] = True
     pairs = data.contact.geom  # (ncon, 2)
-    at_tip = pairs == tip_geom
-    if not at_tip.any():  # the usual case: only object-table contacts
+    # the usual case, only object-table contacts: one bytes search says so (a match at an
+    # unaligned offset only sends the step on to the exact test below)
+    if pairs.dtype == np.int32 and _int32_bytes(tip_geom) not in pairs.tobytes():
         return total, None
-    other = np.where(at_tip[:, 0], pairs[:, 1], pairs[:, 0])
-    hits = np.flatnonzero(at_tip.any(axis=1) & object_mask[other])
-    if hits.size == 0:
+    hits = []  # tip-object contacts, in contact order (a few contacts: plain Python)
+    for i, (g1, g2) in enumerate(pairs.tolist()):
+        if g1 == tip_geom:
+            other = g2
+        elif g2 == tip_geom:
+            other = g1
+        else:
+            continue
+        if object_mask[other]:
+            hits.append(i)
+    if not hits:
         return total, None
     pts = []
     weights = []
     out = np.zeros(6)
     for i in hits:
-        con = data.contact[int(i)]
-        mujoco.mj_contactForce(model, data, int(i), out)
+        con = data.contact[i]
+        mujoco.mj_contactForce(model, data, i, out)
         # Contact frame rows: normal (from geom1 to geom2), then tangents; force acts on geom2.
         f = con.frame.reshape(3, 3).T @ out[:3]
         total += f if int(con.geom1) == tip_geom else -f
         pts.append(con.pos.copy())
         weights.append(max(out[0], 1e-12))
+    if len(hits) == 1:  # the same operations as the weighted mean below, for one point
+        return total, pts[0] * weights[0] / weights[0]
     w = np.asarray(weights)
     return total, (np.asarray(pts) * w[:, None]).sum(axis=0) / w.sum()
