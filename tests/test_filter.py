@@ -248,36 +248,47 @@ def test_profile_likelihood_matches_piqp_and_public_hull():
                                            reference=None if vel is None else obs.position)
         np.testing.assert_allclose(np.sort(ev.vertices, axis=1), np.sort(public, axis=1),
                                    atol=1e-12)
-        floor = jitter_floor(obs, 1e-2, 0.1)  # the measurements' normaliser: one number
-        lognorm = -0.5 * (6 * np.log(2 * np.pi) + np.log(floor).sum())
         for k in range(z.shape[0]):
             d2 = _piqp_d2(ev.vertices[k], ev.wrench[k], ev.cov[k])
             assert ev.d2_min[k] == pytest.approx(d2, rel=1e-6, abs=1e-8)
+            lognorm = -0.5 * np.linalg.slogdet(2 * np.pi * ev.cov[k])[1]
             assert ev.log_lik_max[k] == pytest.approx(lognorm - d2 / 2, rel=1e-9, abs=1e-6)
 
 
-def test_the_normaliser_does_not_rank_particles_the_data_fit_equally():
-    """The profile likelihood's normaliser is that of the measurements (one number per
-    observation): particles whose wrench covariances differ (here by their mass) but whose
-    cones both hold the data get the same likelihood. The wrench-space density's
-    ``-0.5 log det(2 pi Sigma_k)`` would rank them (it differs by more than 0.1 here)."""
+def test_model_error_widens_the_distance_but_not_the_normaliser():
+    """With model-error covariances, d2 is the distance in noise + model error (oracle: the
+    same observation with the model error added to its noise) and the normaliser that of
+    the noise alone (oracle: the observation without model error). Particles that differ
+    only in mass then get the same normaliser when the kinematics error is model error; as
+    noise it ranks them (the test can fail)."""
+    from dataclasses import replace
+
     rng = np.random.default_rng(24)
     box = _box(rng)
-    z = box.prior().sample(400, rng)
+    z = box.prior().sample(6, rng)
+    z = np.vstack([z, z[:1]])
+    z[-1, 0] += np.log(3.0)  # particle 0 three times heavier, everything else equal
     checked = 0
     for obs in _pushes(box, rng, 6):
-        ev = compute_evidence(obs, z, 0, 1e-2, 0.1)
-        assert np.all(ev.log_norm == ev.log_norm[0])
-        fit = np.flatnonzero(ev.d2_min <= 1e-12)
-        if fit.size < 2:
-            continue
-        a, b = fit[np.argmin(z[fit, 0])], fit[np.argmax(z[fit, 0])]  # lightest, heaviest
-        wrench_norm = [-0.5 * np.linalg.slogdet(2 * np.pi * ev.cov[k])[1] for k in (a, b)]
-        if abs(wrench_norm[0] - wrench_norm[1]) < 0.1:
-            continue
-        assert ev.log_lik_max[a] == ev.log_lik_max[b]
+        fm, km = 0.04 * np.eye(3), np.diag([0.01] * 3 + [0.5] * 3)
+        obs_m = replace(obs, force_model_cov=fm, kinematics_model_cov=km)
+        ev = compute_evidence(obs_m, z, 0, 1e-2, 0.1)
+        wide = compute_evidence(replace(obs, force_cov=obs.force_cov + fm,
+                                        kinematics_cov=obs.kinematics_cov + km), z, 0, 1e-2, 0.1)
+        # the jitter floor follows the total force covariance in both
+        np.testing.assert_allclose(ev.d2_min, wide.d2_min, rtol=1e-9, atol=1e-12)
+        np.testing.assert_allclose(ev.cov, wide.cov, rtol=1e-12, atol=1e-15)
+        floor_shift = np.diag(jitter_floor(obs_m, 1e-2, 0.1) - jitter_floor(obs, 1e-2, 0.1))
+        ref = [-0.5 * np.linalg.slogdet(2 * np.pi * (c + floor_shift))[1]  # noise + floor
+               for c in compute_evidence(obs, z, 0, 1e-2, 0.1).cov]
+        np.testing.assert_allclose(ev.log_norm, ref, rtol=1e-10)
+        moved = replace(obs, kinematics_cov=np.zeros((6, 6)), kinematics_model_cov=km)
+        ev_moved = compute_evidence(moved, z, 0, 1e-2, 0.1)
+        assert ev_moved.log_norm[0] == pytest.approx(ev_moved.log_norm[-1], rel=1e-12)
+        as_noise = compute_evidence(replace(obs, kinematics_cov=km), z, 0, 1e-2, 0.1)
+        assert abs(as_noise.log_norm[0] - as_noise.log_norm[-1]) > 0.1
         checked += 1
-    assert checked >= 2  # the test did compare particles the old normaliser told apart
+    assert checked == 6
 
 
 def test_edge_spacing_and_margin_against_hand_computed_values():
@@ -682,10 +693,12 @@ def test_fused_profile_likelihood_is_bit_identical_to_the_general_path(monkeypat
 
 
 @pytest.mark.parametrize("motion", ["stationary", "translating"])
-def test_compiled_gaussian_part_agrees_with_implied_table_wrench(monkeypatch, motion):
+@pytest.mark.parametrize("model", [False, True])
+def test_compiled_gaussian_part_agrees_with_implied_table_wrench(monkeypatch, motion, model):
     """The compiled per-particle wrench, covariance and normaliser equal the numpy path
     (``implied_table_wrench`` + ``slogdet``) to round-off, with contact-point noise and a
-    spinning, accelerating body so that every term of the covariance is exercised."""
+    spinning, accelerating body so that every term of the covariance is exercised, with and
+    without model-error covariances."""
     import dataclasses
 
     import poke_gym.belief.evidence as evidence_module
@@ -701,6 +714,9 @@ def test_compiled_gaussian_part_agrees_with_implied_table_wrench(monkeypatch, mo
                               contact_cov=np.diag(rng.uniform(1e-6, 1e-5, 3)),
                               kinematics_cov=obs.kinematics_cov + np.diag(
                                   rng.uniform(1e-3, 1e-2, 6)))
+    if model:
+        obs = dataclasses.replace(obs, force_model_cov=np.diag(rng.uniform(0.01, 0.1, 3)),
+                                  kinematics_model_cov=np.diag(rng.uniform(0.01, 1.0, 6)))
     fast = evidence_module.gaussian_part(obs, z, 1e-2, 0.1)
     monkeypatch.setattr(evidence_module, "FUSED_GAUSSIAN", False)
     slow = evidence_module.gaussian_part(obs, z, 1e-2, 0.1)

@@ -11,8 +11,9 @@ For ``n`` particles and one :class:`~poke_gym.belief.observation.Observation`:
 3. the profile likelihood: the nearest point of the cone ``{N h : N >= 0, h in hull}``
    (``cone_mahalanobis``, a non-negative least-squares problem), so both the pressure
    distribution and the normal force are profiled out;
-   ``log L = -d2 / 2 + c``, ``c`` one constant per observation (:func:`measurement_log_norm`:
-   the measurements' noise does not depend on the particle).
+   ``log L = -d2 / 2 - 0.5 log det(2 pi S)``, with ``d2`` in the covariance of the noise
+   plus the observation's model error and ``S`` that of the noise alone (the model error is
+   profiled out: ``Observation.force_model_cov``).
 
 With numba (a dependency; the numpy paths remain the fallback) steps 1 and 2-3 each run as
 one compiled pass over the particles: :func:`gaussian_part` (the formulas of
@@ -32,7 +33,7 @@ from numpy.typing import NDArray
 from poke_gym.belief import active_set
 from poke_gym.belief import likelihood as _lik
 from poke_gym.belief.likelihood import cone_mahalanobis, hull_mahalanobis
-from poke_gym.belief.observation import GRAVITY, Observation
+from poke_gym.belief.observation import GRAVITY, Observation, has_model_error
 from poke_gym.belief.particles import inertia_matrix
 from poke_gym.belief.qp_fallback import nnls_certified
 from poke_gym.belief.rules_base import Evidence
@@ -56,7 +57,6 @@ __all__ = [
     "gaussian_part",
     "hull_generators",
     "jitter_floor",
-    "measurement_log_norm",
     "profile_log_lik",
     "profile_log_lik_warm",
     "velocity_error_bound",
@@ -77,7 +77,7 @@ def check_observation(obs: object) -> Observation:
         raise ValueError(f"expected an Observation, got {type(obs).__name__}")
     for name in ("position", "rotation", "velocity", "omega", "acceleration", "alpha",
                  "kinematics_cov", "contact_point", "force", "force_cov", "footprint",
-                 "contact_cov", "twist_cov"):
+                 "contact_cov", "twist_cov", "force_model_cov", "kinematics_model_cov"):
         if not np.all(np.isfinite(getattr(obs, name))):
             raise ValueError(f"Observation.{name}: contains NaN or inf")
     return obs
@@ -101,7 +101,7 @@ def jitter_floor(obs: Observation, jitter: float, length: float) -> NDArray[np.f
     -------
     (6,) variances: N^2 (force), N^2 m^2 (torque).
     """
-    f_var = max(float(np.trace(obs.force_cov)) / 3.0, 1e-8)
+    f_var = max(float(np.trace(obs.force_cov + obs.force_model_cov)) / 3.0, 1e-8)
     base = jitter * f_var + 1e-12
     return np.array([base] * 3 + [base * length**2] * 3)
 
@@ -234,8 +234,8 @@ class Gaussian:
     wrench : (n, 6) implied table wrench (N, N m about each particle's COM), world frame.
     cov : (n, 6, 6) covariance including the jitter floor.
     com : (n, 3) world COM of each particle, m.
-    log_norm : (n,) :func:`measurement_log_norm` (one value); an upper bound of the
-        log-likelihood.
+    log_norm : (n,) ``-0.5 log det(2 pi S)``, ``S`` the noise covariance (without the
+        observation's model error); an upper bound of the log-likelihood.
     """
 
     wrench: NDArray[np.float64]
@@ -248,6 +248,11 @@ def gaussian_part(obs: Observation, z: NDArray[np.float64], jitter: float,
                   length: float, inertia: NDArray[np.float64] | None = None) -> Gaussian:
     """Newton-Euler wrench, covariance (plus :func:`jitter_floor`) and normaliser.
 
+    ``cov`` maps the noise and the model-error covariances of ``obs`` (plus the floor); the
+    normaliser is ``-0.5 log det(2 pi S)`` with ``S`` the noise alone plus the floor (the
+    model error is profiled out, see ``Observation.force_model_cov``). Without model error
+    the two are the same matrix.
+
     Parameters
     ----------
     obs : the observation.
@@ -259,51 +264,30 @@ def gaussian_part(obs: Observation, z: NDArray[np.float64], jitter: float,
     inertia = inertia_matrix(z) if inertia is None else inertia
     mass = np.exp(z[:, 0])
     floor = jitter_floor(obs, jitter, length)
+    model = has_model_error(obs)
     if FUSED_GAUSSIAN and _HAVE_JIT and _gaussian_inputs_ok(mass, z, inertia):
         wrench, cov, com, logdet, ok = _gaussian_batch(
             mass, np.ascontiguousarray(z[:, 1:4]), np.ascontiguousarray(inertia, dtype=np.float64),
             *(np.ascontiguousarray(getattr(obs, name), dtype=np.float64) for name in (
                 "rotation", "position", "omega", "alpha", "acceleration", "force",
                 "contact_point", "force_cov", "kinematics_cov", "contact_cov")),
-            float(GRAVITY), floor)
+            float(GRAVITY), floor, np.ascontiguousarray(obs.force_model_cov, dtype=np.float64),
+            np.ascontiguousarray(obs.kinematics_model_cov, dtype=np.float64), model)
         if not np.all(ok):
             raise ValueError("compute_evidence: a wrench covariance is not positive definite")
-        return Gaussian(wrench=wrench, cov=cov, com=com,
-                        log_norm=np.full(mass.size, measurement_log_norm(floor)))
+        return Gaussian(wrench=wrench, cov=cov, com=com, log_norm=-0.5 * (6 * _LOG_2PI + logdet))
     tw = implied_table_wrench(obs, mass, z[:, 1:4], inertia, gravity=GRAVITY)
     cov = tw.cov + np.diag(floor)
-    sign, logdet = np.linalg.slogdet(cov)
-    if np.any(sign <= 0) or not np.all(np.isfinite(logdet)):
+    norm_cov = cov
+    if model:
+        norm_cov = implied_table_wrench(obs, mass, z[:, 1:4], inertia, gravity=GRAVITY,
+                                        model=False).cov + np.diag(floor)
+    sign, logdet = np.linalg.slogdet(norm_cov)
+    sign_all = np.linalg.slogdet(cov)[0] if model else sign
+    if np.any(sign <= 0) or np.any(sign_all <= 0) or not np.all(np.isfinite(logdet)):
         raise ValueError("compute_evidence: a wrench covariance is not positive definite")
     return Gaussian(wrench=tw.wrench, cov=cov, com=tw.com,
-                    log_norm=np.full(mass.size, measurement_log_norm(floor)))
-
-
-def measurement_log_norm(floor: NDArray[np.float64]) -> float:
-    """The normaliser of an observation's profile likelihood: one number for every particle.
-
-    The data are the measured tip force, pose and accelerations; their noise does not depend
-    on the particle. A particle maps them to its own table wrench ``o_k = J_k y`` (linearised),
-    and ``d2 = (c - o_k)^T (J_k S_y J_k^T)^{-1} (c - o_k)`` with ``c`` the nearest cone point is
-    the smallest squared Mahalanobis distance, *in the measurements*, from the data to data
-    this particle could have produced. Profiling the true measurements out (as the filter
-    profiles everything indeterminate, DESIGN section 5) leaves ``exp(-d2 / 2)`` times a
-    constant of the measurement noise alone. The wrench-space density's
-    ``-0.5 log det(2 pi Sigma_k)`` would appear if the true kinematics were integrated out
-    under a flat prior instead; it grows as ``Sigma_k`` shrinks, i.e. for lighter particles
-    (their wrench is less sensitive to the acceleration noise), and on data every particle
-    fits it ranked them by mass: in 30 simulated episodes the truth fell outside the
-    likelihood region for mass in 5, by 1 to 2 (in ``-2 log`` units) per moving instant; with
-    this constant in none (docs/env.md).
-
-    The constant is ``-0.5 log det(2 pi diag(floor))``: any particle-independent number gives
-    the same belief; this one keeps ``log L`` on the scale of a 6-D Gaussian density.
-
-    Parameters
-    ----------
-    floor : (6,) the observation's :func:`jitter_floor` (positive).
-    """
-    return float(-0.5 * (6 * _LOG_2PI + np.sum(np.log(floor))))
+                    log_norm=-0.5 * (6 * _LOG_2PI + logdet))
 
 
 FUSED_GAUSSIAN: bool = True
@@ -486,7 +470,8 @@ def _fused_cone_d2(
     """``_cone_d2(wrenches_from_generators(features, com, mus), point, cov)`` (squared
     distances (n,) and normal forces (n,)), bit for bit: one compiled pass, and the general
     path (``cone_mahalanobis``: certified NNLS or piqp) for the cases the kernel does not
-    certify, as that path treats them case by case; third, the final active sets (n, 6)
+    certify, as that path treats them case by case (the normal forces are None unless
+    ``normal``: the weights are then not kept); third, the final active sets (n, 6)
     (-1 padded, all -1 for the general path's cases). ``start`` (n, 6): warm-start sets (see
     :func:`profile_log_lik_warm`). None when ``_cone_d2`` must do the whole batch (no numba,
     a non-finite input, a covariance the whitener refuses, or a fallback solver failing,

@@ -108,11 +108,14 @@ def _chol_logdet(c, low):
 
 @njit(cache=True, error_model="numpy")
 def _gaussian_batch(mass, cb, ib, rot, pos, om, al, acc, force, contact, fcov, kcov, ccov,
-                    gravity, floor):
+                    gravity, floor, mfcov, mkcov, model):
     """Per particle: the Newton-Euler table wrench about its COM and its linearised
     covariance (the formulas of ``implied_table_wrench``), plus the diagonal ``floor``,
-    and ``log det`` of that covariance by Cholesky. Returns wrench (n, 6), cov (n, 6, 6),
-    com (n, 3), logdet (n,), ok (n,) (False: not positive definite)."""
+    and ``log det`` of that covariance by Cholesky. With ``model``, the model-error
+    covariances ``mfcov`` (3, 3) and ``mkcov`` (6, 6) are mapped the same way and added to
+    the returned covariance after the log-determinant (which stays the noise's). Returns
+    wrench (n, 6), cov (n, 6, 6), com (n, 3), logdet (n,), ok (n,) (False: not positive
+    definite)."""
     n = mass.shape[0]
     wrench = np.empty((n, 6))
     cov = np.empty((n, 6, 6))
@@ -126,12 +129,18 @@ def _gaussian_batch(mass, cb, ib, rot, pos, om, al, acc, force, contact, fcov, k
     jf, jk = np.zeros((6, 3)), np.zeros((6, 6))
     pf, pk, low = np.empty((6, 3)), np.empty((6, 6)), np.zeros((6, 6))
     r, d, iw, tmp = np.empty(3), np.empty(3), np.empty((3, 3)), np.empty((3, 3))
+    extra, zero3, zero6 = np.empty((6, 6)), np.zeros((3, 3)), np.zeros(6)
     for k in range(n):
         _rigid_one(mass[k], cb[k], ib[k], rot, pos, om, al, acc, force, contact, gravity,
                    wrench[k], com[k], r, d, iw, tmp)
         _cov_one(mass[k], r, d, iw, fcov, kcov, cx, floor, cov[k], jf, jk, pf, pk)
         logdet[k] = _chol_logdet(cov[k], low)
         ok[k] = np.isfinite(logdet[k])
+        if model:
+            _cov_one(mass[k], r, d, iw, mfcov, mkcov, zero3, zero6, extra, jf, jk, pf, pk)
+            for a in range(6):
+                for b in range(6):
+                    cov[k, a, b] += extra[a, b]
     return wrench, cov, com, logdet, ok
 
 

@@ -21,7 +21,7 @@ rarely reach its boundary.
 
 Cost: the observation history is kept (it is small) and every Metropolis proposal is scored
 against all of it, with exact early rejection (a proposal is dropped as soon as an upper bound
-of its target, ``log L_t <= log_norm_t`` (``evidence.measurement_log_norm``) for the
+of its target, ``log L_t <= -0.5 log det(2 pi S_t)`` (the noise covariance) for the
 observations not yet evaluated, falls below its acceptance threshold), the most discriminating
 observations first.
 Each observation's hull generators are built once and shared by all particles; the moves
@@ -75,11 +75,15 @@ from poke_gym.belief.smc import (
     systematic_resample,
 )
 
-__all__ = ["DEFAULT_OPTIONS", "BoundedParticleFilter"]
+__all__ = ["DEFAULT_OPTIONS", "WEAK_PARAMETERS", "BoundedParticleFilter"]
+
+WEAK_PARAMETERS: NDArray[np.bool_] = np.array([name[0] == "i" for name in PARAMETER_NAMES])
+"""(11,) the parameters pushes identify weakly (the inertia terms): the likelihood rule pads
+their intervals more (``LikelihoodRule.weak_sd_floor``)."""
 
 _OBS_ARRAYS = ("position", "rotation", "velocity", "omega", "acceleration", "alpha",
                "kinematics_cov", "contact_point", "force", "force_cov", "footprint",
-               "contact_cov", "twist_cov")
+               "contact_cov", "twist_cov", "force_model_cov", "kinematics_model_cov")
 
 
 class BoundedParticleFilter:
@@ -269,6 +273,7 @@ class BoundedParticleFilter:
         self._z = self.prior.sample(self._n, self.rng)
         self._logw = np.zeros(self._n)
         self._per_obs = self._history_matrix(self._z)
+        self._active = np.full((self._n, 0, 6), -1, dtype=np.int16)  # fresh particles
         self._rule.reset(self._n)
         self._rule_refresh(np.ones(self._n, dtype=bool))
         t = len(self._history)
@@ -348,11 +353,12 @@ class BoundedParticleFilter:
 
     def _warm_sets(self) -> NDArray[np.int16]:
         """The warm-start sets (n, T, 6), fitted to the current particles and history: new
-        observations get empty (-1) sets, a mismatched array (a belief loaded from a file,
-        or unpickled from before the sets existed) is replaced by empty ones. The sets are
-        hints only (see ``_move``); seeding a new observation's sets from the previous one's
-        would save ~10% of the solver's time but lets a continued run's bits depend on sets
-        that :meth:`save` does not store."""
+        observations get empty (-1) sets, a mismatched array (a belief from a file or a
+        pickle without them) is replaced by empty ones. The sets are hints only (see
+        ``_move``); :meth:`save` and the failure snapshot keep them, so a loaded or restored
+        belief continues with the same bits. (Starting a new observation from the previous
+        one's sets breaks the bit-identity with cold solves and measured no gain in
+        ``bench_env_step``: 10.6x either way.)"""
         n, t = self._per_obs.shape
         act = getattr(self, "_active", None)
         if act is None or act.ndim != 3 or act.shape[0] != n or act.shape[1] > t:
@@ -475,19 +481,22 @@ class BoundedParticleFilter:
         self.degenerate = bool(bad)
 
     # ------------------------------------------------------------------ summaries
-    def margin(self, values: NDArray[np.float64], level: float = 0.95) -> NDArray[np.float64]:
+    def margin(self, values: NDArray[np.float64], level: float = 0.95,
+               weak: NDArray[np.bool_] | None = None) -> NDArray[np.float64]:
         """(p, 2) outward interval margins (below, above) for per-particle ``values`` (n, p):
-        ``pad_factor`` times the rule's :meth:`~poke_gym.belief.rules_base.UpdateRule.margin`.
-        Any function of the particles can be padded like the parameters (fit_log pads mu m)."""
+        ``pad_factor`` times the rule's :meth:`~poke_gym.belief.rules_base.UpdateRule.margin`
+        (``weak``: (p,) the weakly identified columns). Any function of the particles can be
+        padded like the parameters (fit_log pads mu m)."""
         vals = np.asarray(values, dtype=np.float64)
         if vals.ndim != 2 or vals.shape[0] != self._n:
             raise ValueError(f"margin: expected ({self._n}, p) values, got {vals.shape}")
         w = normalised_weights(self._logw)
-        return float(self.options["pad_factor"]) * self._rule.margin(vals, float(level), w)
+        return float(self.options["pad_factor"]) * self._rule.margin(vals, float(level), w, weak)
 
     def _pad(self, level: float = 0.95) -> NDArray[np.float64]:
-        """(11, 2) outward interval margins of the parameters (:meth:`margin`)."""
-        return self.margin(self.particles, level)
+        """(11, 2) outward interval margins of the parameters (:meth:`margin`; the inertia
+        terms are the weakly identified ones)."""
+        return self.margin(self.particles, level, WEAK_PARAMETERS)
 
     def interval_array(self, level: float = 0.95) -> NDArray[np.float64]:
         """(11, 2) credal intervals in ``PARAMETER_NAMES`` order (physical units).
@@ -538,6 +547,7 @@ class BoundedParticleFilter:
     def _snapshot(self) -> dict[str, Any]:
         return {
             "z": self._z, "logw": self._logw, "per_obs": self._per_obs,
+            "active": self._warm_sets(),
             "history": list(self._history), "gens": list(self._gens),
             "rule": _copy_state(self._rule.state_dict()),
             "rng": self.rng.bit_generator.state, "kernel": (self._kernel.scale,
@@ -548,6 +558,7 @@ class BoundedParticleFilter:
     def _restore(self, s: dict[str, Any]) -> None:
         self._interval_cache = {}
         self._z, self._logw, self._per_obs = s["z"], s["logw"], s["per_obs"]
+        self._active = s["active"]
         self._history, self._gens = s["history"], s["gens"]
         self._rule.reset(self._n)
         self._rule.load_state_dict(s["rule"])
@@ -564,6 +575,7 @@ class BoundedParticleFilter:
         """
         arrays: dict[str, NDArray[Any]] = {
             "z": self._z, "logw": self._logw, "per_obs": self._per_obs,
+            "active": self._warm_sets(),
             "com_lo": self.prior.com_box[0], "com_hi": self.prior.com_box[1],
             "mass": np.array(self.prior.mass), "mu": np.array(self.prior.mu),
             "min_extent": np.array(self.prior.min_extent),
@@ -642,6 +654,8 @@ class BoundedParticleFilter:
         self._kernel = RandomWalkKernel(scale=float(k[0]), floor=arrays["kernel_floor"])
         self._kernel.last_acceptance = float(k[1])
         self._z, self._logw, self._per_obs = z, arrays["logw"], arrays["per_obs"]
+        self._active = np.asarray(arrays.get("active", np.full((self._n, 0, 6), -1)),
+                                  dtype=np.int16)  # (files without it start cold)
         self._history = []
         for t in range(int(meta["n_history"])):
             kw = {name: arrays[f"obs{t}__{name}"] for name in _OBS_ARRAYS

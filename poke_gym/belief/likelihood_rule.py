@@ -135,21 +135,25 @@ class LikelihoodRule(UpdateRule):
         bound of the Wilks interval far more often than the range of the few particles
         inside it (the filter then pads it outward as well).
     slack : further room added to that threshold (>= 0).
-    edge_gaps, edge_factor, sd_floor : the margin (:meth:`margin`) per side is the larger
-        of ``edge_factor`` times the :func:`edge_spacing` of the region's particles over
-        their ``edge_gaps`` outermost gaps and ``sd_floor`` weighted population standard
-        deviations. The spacing covers the gap between the region's outermost particle and
-        its edge where particles fill the region; the floor covers weakly identified
-        coordinates (inertia), where the likelihood region reaches past the particle cloud
-        (a Monte Carlo probe found its points up to 0.5 sd beyond). Measured in
-        docs/filter_rules.md, "Interval margin".
+    edge_gaps, edge_factor, sd_floor, weak_sd_floor : the margin (:meth:`margin`) per side
+        is the larger of ``edge_factor`` times the :func:`edge_spacing` of the region's
+        particles over their ``edge_gaps`` outermost gaps and a floor of ``sd_floor``
+        weighted population standard deviations (``weak_sd_floor`` for the coordinates
+        marked weak: the filter marks the inertia terms). The spacing covers the gap between
+        the region's outermost particle and its edge where the particles fill the region;
+        where the data identify a coordinate weakly the likelihood region reaches past the
+        particle cloud (the particles follow the prior there), which the floor covers.
+        Measured in docs/filter_rules.md, "Interval margin": 0.5 sd sufficed for mass, mu and
+        the COM in every study; the inertia terms needed 3 sd (synthetic study: ixy covered
+        in 66% of 50 seeds with 0.5 sd, 94% with 3 sd).
     """
 
     name = "likelihood"
     maintain = True
 
     def __init__(self, min_region: int = 8, region_dof: int = 11, slack: float = 0.0,
-                 edge_gaps: int = 3, edge_factor: float = 2.0, sd_floor: float = 0.5) -> None:
+                 edge_gaps: int = 3, edge_factor: float = 2.0, sd_floor: float = 0.5,
+                 weak_sd_floor: float = 3.0) -> None:
         if int(min_region) < 1:
             raise ValueError("LikelihoodRule: min_region must be >= 1")
         if int(region_dof) < 1:
@@ -158,7 +162,8 @@ class LikelihoodRule(UpdateRule):
             raise ValueError("LikelihoodRule: slack must be finite and >= 0")
         if int(edge_gaps) < 1:
             raise ValueError("LikelihoodRule: edge_gaps must be >= 1")
-        for key, val in (("edge_factor", edge_factor), ("sd_floor", sd_floor)):
+        for key, val in (("edge_factor", edge_factor), ("sd_floor", sd_floor),
+                         ("weak_sd_floor", weak_sd_floor)):
             if not (np.isfinite(val) and val >= 0):
                 raise ValueError(f"LikelihoodRule: {key} must be finite and >= 0")
         self.min_region = int(min_region)
@@ -167,6 +172,7 @@ class LikelihoodRule(UpdateRule):
         self.edge_gaps = int(edge_gaps)
         self.edge_factor = float(edge_factor)
         self.sd_floor = float(sd_floor)
+        self.weak_sd_floor = float(weak_sd_floor)
         self.log_lik = np.zeros(0)
 
     def reset(self, n: int) -> None:
@@ -204,12 +210,17 @@ class LikelihoodRule(UpdateRule):
         return wilks_region(self.log_lik, level, self.min_region, self.slack + extra)
 
     def margin(self, values: NDArray[np.float64], level: float,
-               weights: NDArray[np.float64]) -> NDArray[np.float64]:
+               weights: NDArray[np.float64],
+               weak: NDArray[np.bool_] | None = None) -> NDArray[np.float64]:
         """(p, 2) per side the larger of ``edge_factor`` times the :func:`edge_spacing` of
-        the region's particles and ``sd_floor`` weighted population standard deviations."""
+        the region's particles and ``sd_floor`` (``weak_sd_floor`` where ``weak``) weighted
+        population standard deviations."""
         vals = np.asarray(values, dtype=np.float64)
         edge = self.edge_factor * edge_spacing(vals[self.region_mask(level)], self.edge_gaps)
-        floor = self.sd_floor / self.margin_sd * super().margin(vals, level, weights)
+        k = np.full(vals.shape[1], self.sd_floor)
+        if weak is not None:
+            k = np.where(np.asarray(weak, dtype=bool), self.weak_sd_floor, k)
+        floor = (k / self.margin_sd)[:, None] * super().margin(vals, level, weights)
         return np.maximum(edge, floor)
 
     def intervals(
@@ -232,7 +243,8 @@ class LikelihoodRule(UpdateRule):
         return {"log_lik": self.log_lik.copy(), "min_region": np.array(self.min_region),
                 "slack": np.array(self.slack), "region_dof": np.array(self.region_dof),
                 "edge_gaps": np.array(self.edge_gaps), "edge_factor": np.array(self.edge_factor),
-                "sd_floor": np.array(self.sd_floor)}
+                "sd_floor": np.array(self.sd_floor),
+                "weak_sd_floor": np.array(self.weak_sd_floor)}
 
     def load_state_dict(self, state: dict[str, NDArray[Any]]) -> None:
         self.log_lik = np.array(state["log_lik"], dtype=np.float64)
@@ -243,6 +255,7 @@ class LikelihoodRule(UpdateRule):
             self.edge_gaps = int(state["edge_gaps"])
             self.edge_factor = float(state["edge_factor"])
             self.sd_floor = float(state["sd_floor"])
+            self.weak_sd_floor = float(state["weak_sd_floor"])
 
     def diagnostics(self) -> dict[str, float]:
         if self.log_lik.size == 0:

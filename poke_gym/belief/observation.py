@@ -62,6 +62,15 @@ class Observation:
         with a zero ``twist_cov`` the friction directions are those of the measured twist
         exactly, which can exclude the truth when the twist is noisy (points near the
         instantaneous centre of rotation).
+    force_model_cov : (3, 3) model-error covariance of ``force``, N^2 (default 0).
+    kinematics_model_cov : (6, 6) model-error covariance of (acceleration, alpha) (default 0).
+        Model errors (a conservative floor for a biased estimate, friction that varies between
+        pushes) are not random noise of known size: the likelihood profiles them out as a
+        penalised error ``e`` (``max_e N(r - e; 0, S) exp(-e^T M^{-1} e / 2)``), so they widen
+        the distance (covariance ``S + M``) but leave the normaliser to the noise ``S``
+        alone. Put into ``force_cov`` / ``kinematics_cov`` instead, a particle-dependent
+        floor would rank the particles through the normaliser by how much of it they pick up
+        (the env's 1 rad/s^2 alpha floor favoured light particles, docs/env.md).
     """
 
     position: NDArray[np.float64]
@@ -79,6 +88,8 @@ class Observation:
     contact_cov: NDArray[np.float64] = field(default_factory=lambda: np.zeros((3, 3)))
     time: float = 0.0
     twist_cov: NDArray[np.float64] = field(default_factory=lambda: np.zeros((6, 6)))
+    force_model_cov: NDArray[np.float64] = field(default_factory=lambda: np.zeros((3, 3)))
+    kinematics_model_cov: NDArray[np.float64] = field(default_factory=lambda: np.zeros((6, 6)))
 
     def __post_init__(self) -> None:
         put = object.__setattr__
@@ -93,6 +104,9 @@ class Observation:
         put(self, "force_cov", _cov("force_cov", self.force_cov, 3))
         put(self, "contact_cov", _cov("contact_cov", self.contact_cov, 3))
         put(self, "twist_cov", _cov("twist_cov", self.twist_cov, 6))
+        put(self, "force_model_cov", _cov("force_model_cov", self.force_model_cov, 3))
+        put(self, "kinematics_model_cov",
+            _cov("kinematics_model_cov", self.kinematics_model_cov, 6))
         fp = np.array(self.footprint, dtype=np.float64)
         if fp.ndim != 2 or fp.shape[1] != 2 or fp.shape[0] < 1:
             raise ValueError(f"Observation.footprint: expected shape (k, 2), got {fp.shape}")
@@ -103,3 +117,8 @@ class Observation:
             raise ValueError(f"Observation.motion: {self.motion!r} is not one of {MOTION_CASES}")
         if not np.isfinite(self.time):
             raise ValueError("Observation.time: not finite")
+
+
+def has_model_error(obs: Observation) -> bool:
+    """Whether ``obs`` carries a non-zero model-error covariance."""
+    return bool(np.any(obs.force_model_cov) or np.any(obs.kinematics_model_cov))

@@ -61,9 +61,8 @@ class Evidence:
         cone ``{N h : N >= 0, h in conv(vertices)}`` (the profile over the pressure
         distribution and the normal force; dimensionless).
     normal_force : (n,) the normal force N (N) at that nearest point.
-    log_norm : (n,) the profile likelihood's normaliser, the same for every particle
-        (``evidence.measurement_log_norm``: the measurements' noise does not depend on the
-        particle; ``cov`` enters through ``d2_min`` only).
+    log_norm : (n,) ``-0.5 * log det(2 pi S)``, the Gaussian normaliser of the noise
+        covariance ``S`` (``cov`` without the observation's model error).
     log_lik_max : (n,) profile log-likelihood ``log_norm - d2_min / 2``.
     motion : the observation's motion case (``Observation.motion``).
     index : position of the observation in the filter's history (0 = first).
@@ -136,7 +135,8 @@ class UpdateRule(ABC):
     """Default outward margin of :meth:`margin`, in population standard deviations."""
 
     def margin(self, values: NDArray[np.float64], level: float,
-               weights: NDArray[np.float64]) -> NDArray[np.float64]:
+               weights: NDArray[np.float64],
+               weak: NDArray[np.bool_] | None = None) -> NDArray[np.float64]:
         """Outward margin the intervals are padded by: ``margin_sd`` weighted population
         standard deviations per parameter (rules that know their set override this).
 
@@ -145,6 +145,8 @@ class UpdateRule(ABC):
         values : (n, p) physical parameter values of the particles.
         level : credibility level of the intervals.
         weights : (n,) normalised SMC weights of the particles.
+        weak : (p,) True for coordinates the data identify only weakly (the filter marks
+            the inertia terms); a rule may pad them more. Ignored here.
 
         Returns
         -------

@@ -134,7 +134,8 @@ def _instant_rows(obs: Observation, spacing: float, mass: float, izz: float,
     b[2] = mass * GRAVITY - f[2]
     b[3:] = np.array([0.0, 0.0, izz * obs.alpha[2]]) - np.cross(arm, f) - const_c
     # first-order noise of each row: force noise, contact-point noise, kinematics noise
-    cov_f, cov_p, cov_k = obs.force_cov, obs.contact_cov, obs.kinematics_cov
+    cov_f = obs.force_cov + obs.force_model_cov  # noise and model error alike widen
+    cov_p, cov_k = obs.contact_cov, obs.kinematics_cov + obs.kinematics_model_cov
     s_arm, s_f = skew(arm), skew(f)
     var = np.zeros(6)
     var[:3] = np.diag(cov_f) + mass**2 * np.diag(cov_k)[:3]

@@ -63,6 +63,7 @@ def implied_table_wrench(
     com_body: NDArray[np.float64],
     inertia_body: NDArray[np.float64],
     gravity: float = STANDARD_GRAVITY,
+    model: bool = True,
 ) -> TableWrench:
     """Newton-Euler table wrench and covariance for ``n`` rigid-body hypotheses.
 
@@ -74,6 +75,8 @@ def implied_table_wrench(
     com_body : (n, 3) COM in the body (marker) frame, m.
     inertia_body : (n, 3, 3) inertia about the COM in the body frame, kg m^2.
     gravity : gravitational acceleration along -z, m/s^2.
+    model : also map the observation's model-error covariances (``force_model_cov``,
+        ``kinematics_model_cov``, where it has them) into ``cov``; False: the noise alone.
 
     Returns
     -------
@@ -118,8 +121,12 @@ def implied_table_wrench(
     j_kin[:, :3, :3] = m[:, None, None] * np.eye(3)
     j_kin[:, :3, 3:] = -m[:, None, None] * skew(r)
     j_kin[:, 3:, 3:] = iw
-    cov = j_force @ obs.force_cov @ np.swapaxes(j_force, 1, 2)
-    cov += j_kin @ obs.kinematics_cov @ np.swapaxes(j_kin, 1, 2)
+    cov_f, cov_k = obs.force_cov, obs.kinematics_cov
+    if model:
+        cov_f = cov_f + getattr(obs, "force_model_cov", 0.0)
+        cov_k = cov_k + getattr(obs, "kinematics_model_cov", 0.0)
+    cov = j_force @ cov_f @ np.swapaxes(j_force, 1, 2)
+    cov += j_kin @ cov_k @ np.swapaxes(j_kin, 1, 2)
     if np.any(obs.contact_cov):
         j_x = skew(obs.force)  # d tau / d x = [f]x, same for all particles
         cov[:, 3:, 3:] += j_x @ obs.contact_cov @ j_x.T
