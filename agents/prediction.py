@@ -55,6 +55,7 @@ from scipy.stats import chi2
 from agents.base import Agent
 from poke_gym.belief.credal import possibility_expectation_bounds
 from poke_gym.belief.evidence import compute_evidence
+from poke_gym.belief.filter import WEAK_PARAMETERS
 from poke_gym.belief.likelihood_rule import edge_spacing, wilks_region
 from poke_gym.belief.observation import Observation
 from poke_gym.envs.experiment import enclosing_polygon, pose_error, result_observations
@@ -333,7 +334,8 @@ class BeliefView:
     pad_factor : the filter's ``pad_factor`` (multiplier of the rule's margin).
     edge_gaps, edge_factor, sd_floor : the rule's margin (``LikelihoodRule.margin``: per
         side the larger of ``edge_factor`` times the ``edge_spacing`` of the region's
-        particles over ``edge_gaps`` gaps and ``sd_floor`` population standard deviations).
+        particles over ``edge_gaps`` gaps and ``sd_floor`` (11,) population standard
+        deviations, larger for the weakly identified inertia terms).
     support : (11, 2) the prior's range of each parameter.
     n_history : observations already in the belief.
     jitter, length : the filter's evidence arguments.
@@ -350,7 +352,7 @@ class BeliefView:
     pad_factor: float
     edge_gaps: int
     edge_factor: float
-    sd_floor: float
+    sd_floor: NDArray[np.float64]
     support: NDArray[np.float64]
     n_history: int
     jitter: float
@@ -402,7 +404,8 @@ def belief_view(belief: Any, level: float = 0.95, max_particles: int = 64) -> Be
                       theta_all=theta, pad_factor=float(belief.options["pad_factor"]),
                       edge_gaps=int(getattr(rule, "edge_gaps", 3)),
                       edge_factor=float(getattr(rule, "edge_factor", 2.0)),
-                      sd_floor=float(getattr(rule, "sd_floor", 0.5)),
+                      sd_floor=np.where(WEAK_PARAMETERS, float(getattr(rule, "weak_sd_floor", 3.0)),
+                                        float(getattr(rule, "sd_floor", 0.5))),
                       support=belief.prior.support(), n_history=len(belief.history),
                       jitter=jitter, length=length, region_extra=extra,
                       min_region=int(getattr(rule, "min_region", 8)))
@@ -448,7 +451,7 @@ def hypothetical_ratios(view: BeliefView, observations: list[Observation],
     mask = wilks_region(ll, level, view.min_region, view.region_extra)
     inside = view.theta[mask]
     pad = view.pad_factor * np.maximum(view.edge_factor * edge_spacing(inside, view.edge_gaps),
-                                       view.sd_floor * std[:, None])
+                                       (view.sd_floor * std)[:, None])
     sup = view.support
     lo = np.clip(inside.min(axis=0) - pad[:, 0], sup[:, 0], sup[:, 1])
     hi = np.clip(inside.max(axis=0) + pad[:, 1], sup[:, 0], sup[:, 1])
@@ -566,8 +569,9 @@ class _ObsContext:
 
     geometry: Any
     force_cov: NDArray[np.float64]
+    force_model_cov: NDArray[np.float64]
     contact_cov: NDArray[np.float64]
-    kin_cov: NDArray[np.float64]
+    kin_model_cov: NDArray[np.float64]
     pose_err: float
     motions: tuple[str, ...]
     contact_force: float
@@ -585,9 +589,9 @@ def _obs_context(env: Any, tip_radius: float, band: float = 1.25) -> _ObsContext
     s = cfg.estimation
     return _ObsContext(
         geometry=env.geometry,
-        force_cov=np.diag(f_std ** 2) + np.eye(3) * cfg.force_floor ** 2,
+        force_cov=np.diag(f_std ** 2), force_model_cov=np.eye(3) * cfg.force_floor ** 2,
         contact_cov=np.diag(p_std ** 2 + tip_radius ** 2 / 3.0),
-        kin_cov=np.diag([cfg.accel_floor ** 2] * 3 + [cfg.alpha_floor ** 2] * 3),
+        kin_model_cov=np.diag([cfg.accel_floor ** 2] * 3 + [cfg.alpha_floor ** 2] * 3),
         pose_err=pose_error(noise, cfg, block), motions=tuple(cfg.motions),
         contact_force=float(cfg.contact_force), speed=float(s.speed_threshold),
         spin=float(s.spin_threshold), max_instants=int(s.max_instants), band=float(band))
@@ -677,9 +681,11 @@ def _instant_obs(world: Any, model: mujoco.MjModel, d: mujoco.MjData,
         return None
     foot = validate_footprint(enclosing_polygon(poly, ctx.pose_err + 1e-6), convexify=True)
     return Observation(position=pos, rotation=rot, velocity=v, omega=w, acceleration=acc,
-                       alpha=alpha, kinematics_cov=ctx.kin_cov, contact_point=point,
+                       alpha=alpha, kinematics_cov=np.zeros((6, 6)), contact_point=point,
                        force=force, force_cov=ctx.force_cov, footprint=foot, motion=motion,
-                       contact_cov=ctx.contact_cov, time=float(d.time))
+                       contact_cov=ctx.contact_cov, time=float(d.time),
+                       force_model_cov=ctx.force_model_cov,
+                       kinematics_model_cov=ctx.kin_model_cov)
 
 
 # ------------------------------------------------------------------ the batch

@@ -100,7 +100,8 @@ def test_footprints_contain_the_true_bottom_and_observations_are_finite():
         rel = world_bottom[:, None, :2] - fp[None]
         cross = edges[None, :, 0] * rel[..., 1] - edges[None, :, 1] * rel[..., 0]
         assert np.all(cross >= -1e-9), "a true contact corner lies outside the footprint"
-        assert np.all(np.isfinite(o.kinematics_cov)) and np.all(np.diag(o.force_cov) > 0.05**2)
+        assert np.all(np.isfinite(o.kinematics_model_cov))
+        assert np.all(np.diag(o.force_cov + o.force_model_cov) > 0.05**2)  # with the floor
 
 
 def test_belief_vector_layout_and_nan_guard():
@@ -180,10 +181,13 @@ def test_topple_observations_come_from_flat_instants_of_the_true_stream():
     assert all(t <= limit for t in true_tilts(cfg))
 
 
-def test_stationary_instants_carry_no_mass_dependent_covariance():
-    """At rest the accelerations are exactly zero, so the implied wrench's covariance (and the
-    likelihood's normaliser) must not depend on the mass; a moving instant's does. Oracle:
-    the covariance of two particles differing only in mass, from the numpy reference path."""
+def test_the_noise_covariance_does_not_depend_on_the_mass():
+    """The env's observations keep the sensor's force noise as noise and put the kinematics'
+    error and the floors into model error, so the noise covariance (the likelihood's
+    normaliser) does not depend on the particle's mass while the distance's covariance
+    (noise + model error) grows with it, each particle with its own mass. At rest the
+    accelerations are exactly zero. Oracle: the numpy reference path on two particles
+    differing only in mass."""
     from dataclasses import replace
 
     from poke_gym.belief.observation import Observation
@@ -204,14 +208,22 @@ def test_stationary_instants_carry_no_mass_dependent_covariance():
     z[:, 1:4] = [0.01, -0.02, -0.03]
     z[:, 5:8] = np.log(0.03)
     cfg = ExperimentConfig()
-    still = _inflate(base, cfg, 5.0)
+    m, cb, ib = np.exp(z[:, 0]), z[:, 1:4], inertia_matrix(z)
+    still = _inflate(base, cfg)
     assert not np.any(still.acceleration) and not np.any(still.alpha)
     assert not np.any(still.kinematics_cov)
-    # the acceleration's error stays covered, on the force and the same for every particle
-    floor = (5.0 * cfg.accel_floor) ** 2 + cfg.force_floor ** 2 + 2 * 25.0 * 0.3
-    np.testing.assert_allclose(np.diag(still.force_cov - base.force_cov), floor, rtol=1e-12)
-    cov = implied_table_wrench(still, np.exp(z[:, 0]), z[:, 1:4], inertia_matrix(z)).cov
-    np.testing.assert_allclose(cov[0], cov[1], rtol=1e-12, atol=1e-15)
-    moving = _inflate(replace(base, motion="translating", velocity=[0.05, 0.0, 0.0]), cfg, 5.0)
-    cov = implied_table_wrench(moving, np.exp(z[:, 0]), z[:, 1:4], inertia_matrix(z)).cov
-    assert not np.allclose(cov[0], cov[1])
+    np.testing.assert_array_equal(still.force_cov, base.force_cov)
+    np.testing.assert_allclose(np.diag(still.force_model_cov), cfg.force_floor ** 2)
+    np.testing.assert_allclose(np.diag(still.kinematics_model_cov)[:3],
+                               0.3 + cfg.accel_floor ** 2)
+    assert not np.any(still.kinematics_model_cov[3:])
+    moving = _inflate(replace(base, motion="translating", velocity=[0.05, 0.0, 0.0]), cfg)
+    assert not np.any(moving.kinematics_cov)
+    np.testing.assert_allclose(np.diag(moving.kinematics_model_cov),
+                               [0.3 + cfg.accel_floor ** 2] * 3 + [0.3 + cfg.alpha_floor ** 2] * 3)
+    for obs in (still, moving):
+        noise = implied_table_wrench(obs, m, cb, ib, model=False).cov
+        np.testing.assert_allclose(noise[0], noise[1], rtol=1e-12, atol=1e-15)
+    full = implied_table_wrench(still, m, cb, ib).cov  # the force block: m^2 (A + floor^2)
+    assert full[1, 0, 0] - full[0, 0, 0] == pytest.approx(
+        (3.0 ** 2 - 0.2 ** 2) * (0.3 + cfg.accel_floor ** 2), rel=1e-9)

@@ -48,12 +48,10 @@ class ExperimentConfig:
         (m/s^2) and angular (rad/s^2) acceleration and of the tip force (N) of each
         observation: the simulated contacts vibrate faster than the fit window resolves and
         the fit's bias is not in its covariance (single-instant errors up to ~0.1 m/s^2 were
-        measured), so observations are made less certain (wider: sound). The linear one is
-        added to the *force* covariance as ``(mass_max * accel_floor)^2`` (a
-        parameter-independent, conservative stand-in for ``m^2 accel_floor^2``: a
-        particle-dependent covariance would make the likelihood's normaliser favour light
-        particles, measured to exclude the true mass after ~50 observations); the angular one
-        enters moving instants only (see ``_inflate``).
+        measured), so observations are made less certain (wider: sound). They are model
+        error (``Observation.force_model_cov``, ``kinematics_model_cov``): they widen each
+        particle's distance (the linear one as ``m^2 accel_floor^2`` for its own mass) but not
+        its normaliser; the angular one enters moving instants only (see ``_inflate``).
     motions : motion cases turned into observations; ``"pivoting"`` is left out by default
         (measured: its instants excluded the true parameters in simulated topples, see
         docs/env.md). Leaving data out is sound (the belief stays wider).
@@ -64,6 +62,10 @@ class ExperimentConfig:
     guard : an instant is also dropped when a pivoting or tilted instant lies within this many
         (block-averaged) samples of it: impacts and rocking inside the fit window bias its
         accelerations. Dropping data is sound (the belief stays wider).
+    transition_guard : a moving instant is also dropped when a resting or unlabelled
+        instant lies within this many (block-averaged) samples of it (the fit window): the
+        object starts or stops inside the window, and the fit smooths that acceleration step
+        (see ``_steady``). 0 keeps them.
     free_space : also cut the outer bound with the tip's free space (sound, ~1-2 s a call).
     workspace : (lo, hi) box around the marker known to contain the object, marker frame, m.
     """
@@ -82,6 +84,7 @@ class ExperimentConfig:
     rest_samples: int = 50
     tilt_max: float = 0.02
     guard: int = 10
+    transition_guard: int = 10
     free_space: bool = False
     motions: tuple[str, ...] = ("stationary", "translating", "rotating")
     workspace: tuple[tuple[float, float, float], tuple[float, float, float]] = (
@@ -91,8 +94,10 @@ class ExperimentConfig:
         if not (np.isfinite(self.tilt_max) and self.tilt_max > 0):
             raise ValueError(f"ExperimentConfig.tilt_max must be finite and > 0, got "
                              f"{self.tilt_max}")
-        if int(self.guard) != self.guard or self.guard < 0:
-            raise ValueError(f"ExperimentConfig.guard must be an integer >= 0, got {self.guard}")
+        for key in ("guard", "transition_guard"):
+            val = getattr(self, key)
+            if int(val) != val or val < 0:
+                raise ValueError(f"ExperimentConfig.{key} must be an integer >= 0, got {val}")
 
 
 def _mean_quat(quats: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -286,8 +291,7 @@ def block_average(result: BehaviourResult, block: int, min_force: float) -> Stre
 
 
 def result_observations(result: BehaviourResult, geom: GeometryBounds, noise: SensorNoise,
-                        cfg: ExperimentConfig, mass_max: float = 5.0
-                        ) -> ExperimentEstimate | None:
+                        cfg: ExperimentConfig) -> ExperimentEstimate | None:
     """Observations of one behaviour from its noisy streams.
 
     The streams are block-averaged over ``cfg.block`` samples (noise variances divided by
@@ -303,9 +307,6 @@ def result_observations(result: BehaviourResult, geom: GeometryBounds, noise: Se
     geom : geometry bounds, marker frame (for the table footprint).
     noise : the sensors' noise levels.
     cfg : settings.
-    mass_max : the largest plausible mass, kg (scales the acceleration model error); the env
-        passes 1.25 times the current interval's upper end (at most the prior's), so the
-        covariance dominates ``m^2 A`` for every particle not already far outside the belief.
 
     Returns
     -------
@@ -332,13 +333,14 @@ def result_observations(result: BehaviourResult, geom: GeometryBounds, noise: Se
     raw = motion_labels(kin, s.speed_threshold, s.spin_threshold, s.margin)
     keep = _untilted(rot, raw, cfg.tilt_max + cfg.sigma_margin * float(np.max(noise.marker_rot))
                      * scale, cfg.guard)
+    keep &= _steady(raw, cfg.transition_guard)
     labels = [lab if lab in cfg.motions and ok else None for lab, ok in zip(raw, keep, strict=True)]
     idx = select_instants(kin, labels, st.tip_force, force_cov, touching, s.max_instants,
                           s.per_case, s.min_separation)
     obs = build_observations(kin, idx, labels, st.contact_point, st.tip_force, force_cov, foot,
                              contact_cov, s.smooth_force)
     return ExperimentEstimate(kinematics=kin, labels=labels, indices=idx,
-                              observations=[_inflate(o, cfg, mass_max) for o in obs])
+                              observations=[_inflate(o, cfg) for o in obs])
 
 
 def _untilted(rot: NDArray[np.float64], labels: list[str | None], tilt: float,
@@ -362,37 +364,73 @@ def _untilted(rot: NDArray[np.float64], labels: list[str | None], tilt: float,
     return ~bad
 
 
-def _inflate(obs: Observation, cfg: ExperimentConfig, mass_max: float) -> Observation:
-    """The observation with a parameter-independent covariance and the model-error floors.
+def _steady(labels: list[str | None], guard: int) -> NDArray[np.bool_]:
+    """(T,) False for a moving instant with a start or stop of the motion within ``guard``
+    samples: a resting instant, or a refused one in a run of refusals that touches a resting
+    instant (the speed passing through the labeller's undecided band). The fit window
+    smooths that acceleration step (measured: a slide's last instant underestimated a
+    2.7 m/s^2 deceleration and excluded the true mass by 2 delta-l = 39, docs/env.md). True
+    elsewhere (refusals between translating and rotating instants are no start or stop).
 
-    Moving instants: the linear acceleration's covariance ``A`` enters the implied wrench as
-    ``m^2 A``, which depends on the particle; it is replaced by the larger ``2 mass_max^2 A``
-    on the force (and the angular block ``B`` by ``2 B``: ``[[A, C], [C^T, B]] <= [[2A, 0],
-    [0, 2B]]``), so the new covariance dominates the old one for every particle (sound) and
-    the likelihood's normaliser no longer favours light particles through it.
+    Parameters
+    ----------
+    labels : T motion labels (None: refused).
+    guard : half-width, samples (0: keep every instant).
+    """
+    n = len(labels)
+    moving = np.array([lab in ("translating", "rotating") for lab in labels], dtype=bool)
+    if guard <= 0 or not np.any(moving):
+        return np.ones(n, dtype=bool)
+    rest = np.array([lab == "stationary" for lab in labels], dtype=bool)
+    i = 0
+    while i < n:  # refusal runs next to rest are part of the start / stop
+        if labels[i] is None:
+            j = i
+            while j < n and labels[j] is None:
+                j += 1
+            if (i > 0 and rest[i - 1]) or (j < n and rest[j]):
+                rest[i:j] = True
+            i = j
+        else:
+            i += 1
+    c = np.concatenate([[0], np.cumsum(rest)])
+    k = np.arange(n)
+    near = c[np.minimum(k + guard + 1, n)] - c[np.maximum(k - guard, 0)] > 0
+    return ~(moving & near)
 
-    Stationary instants: the accelerations are set to zero (what the label asserts) and the
-    kinematics covariance is dropped; the linear acceleration's error (the estimate's ``A``
-    and the model-error floor ``accel_floor``: window-averaged true accelerations of selected
-    stationary instants reach 0.2 m/s^2 in the simulator) goes onto the force as
-    ``2 mass_max^2 A + (mass_max accel_floor)^2``, the same for every particle. The angular
-    block is dropped: through ``m r x alpha`` and ``I alpha`` it made each particle's
-    covariance depend on its mass and COM, and on data that fits every particle (d2 = 0 inside
-    the hull) the normaliser then favoured light particles (measured, seed 3: 2 delta-l = 36
-    from 23 stationary instants excluded the true mass). ``I alpha`` at rest (<= 0.7 rad/s^2
-    measured, ~0.005 N m) is left to the jitter floor.
+
+def _inflate(obs: Observation, cfg: ExperimentConfig) -> Observation:
+    """The observation with the kinematics' error and the floors as model error.
+
+    The force's covariance stays the sensor's noise (known). The kinematics fit's covariance
+    is not trusted as noise (the fit's bias is not in it: single-instant errors ~0.1 m/s^2
+    measured), so it goes, with the floors, into ``Observation.kinematics_model_cov`` and
+    ``force_model_cov``: mapped through each particle's own Jacobian (``m^2 A`` for its own
+    mass), it widens the distance but not the normaliser, which would otherwise rank the
+    particles by how much of it they pick up (measured on 30 episodes: with the floors as
+    noise the likelihood region left out the true mass in 5, and a com_z 4 cm nearer the
+    marker gained 0.7 in 2 delta-l per instant through ``m r x alpha``; docs/env.md).
+
+    Stationary instants: the accelerations are set to zero (what the label asserts); their
+    error (the estimate's linear ``A`` and ``accel_floor``: window-averaged true accelerations
+    of selected stationary instants reach 0.2 m/s^2 in the simulator) is model error on the
+    linear acceleration. ``I alpha`` at rest (<= 0.7 rad/s^2 measured, ~0.005 N m) is left to
+    the jitter floor. Moving instants: the whole kinematics covariance plus ``accel_floor``
+    and ``alpha_floor``.
     """
     cov = obs.kinematics_cov
-    var = cfg.force_floor ** 2 + (mass_max * cfg.accel_floor) ** 2
-    force = obs.force_cov + 2.0 * mass_max ** 2 * cov[:3, :3] + np.eye(3) * var
-    force = 0.5 * (force + force.T)
+    force_model = np.eye(3) * cfg.force_floor ** 2
+    kin_model = np.zeros((6, 6))
+    kin_model[:3, :3] = cov[:3, :3] + np.eye(3) * cfg.accel_floor ** 2
     if obs.motion == "stationary":
         zero = np.zeros(3)
         return replace(obs, velocity=zero, omega=zero, acceleration=zero, alpha=zero,
-                       kinematics_cov=np.zeros((6, 6)), force_cov=force)
-    kin = np.zeros((6, 6))
-    kin[3:, 3:] = 2.0 * cov[3:, 3:] + np.eye(3) * cfg.alpha_floor ** 2
-    return replace(obs, kinematics_cov=kin, force_cov=force)
+                       kinematics_cov=np.zeros((6, 6)), force_model_cov=force_model,
+                       kinematics_model_cov=kin_model)
+    kin_model = cov + np.diag([cfg.accel_floor ** 2] * 3 + [cfg.alpha_floor ** 2] * 3)
+    kin_model = 0.5 * (kin_model + kin_model.T)
+    return replace(obs, kinematics_cov=np.zeros((6, 6)), force_model_cov=force_model,
+                   kinematics_model_cov=kin_model)
 
 
 def update_geometry(geom: GeometryBounds, result: BehaviourResult, noise: SensorNoise,

@@ -223,8 +223,7 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
             info["simulation_warning"] = f"{type(exc).__name__}: {exc}"
             return self._obs(), 0.0, False, True, info
         cfg = self.experiment
-        mass_hi = min(self.mass_range[1], 1.25 * self.filter.intervals()["mass"][1])
-        est = result_observations(result, self.geometry, self.noise, cfg, mass_hi)
+        est = result_observations(result, self.geometry, self.noise, cfg)
         obs_list = [] if est is None else est.observations
         for o in obs_list:
             self.filter.update(o)
