@@ -415,8 +415,9 @@ def test_observations_valid(path: Path) -> None:
         gap = np.linalg.norm(bd - tip, axis=1).min()
         assert np.linalg.norm(o.contact_point[:2] - tip) == pytest.approx(gap, abs=3e-5)
         assert np.all(np.diag(o.contact_cov)[:2] >= plate.outline_offset_std**2)
-        assert np.all(np.linalg.eigvalsh(o.force_cov) > 0)
-        assert np.all(np.diag(o.kinematics_cov) > 0)
+        assert not np.any(o.force_cov) and not np.any(o.kinematics_cov)  # all model error
+        assert np.all(np.linalg.eigvalsh(o.force_model_cov) > 0)
+        assert np.all(np.diag(o.kinematics_model_cov) > 0)
 
 
 def test_lift_is_deterministic_and_copies() -> None:

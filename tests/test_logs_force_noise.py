@@ -23,27 +23,30 @@ def test_default_force_error_is_isotropic() -> None:
     assert len(a) == len(b) > 0
     for x, y in zip(a, b, strict=True):
         np.testing.assert_allclose(x.force_cov, y.force_cov, rtol=1e-13, atol=0)
+        np.testing.assert_allclose(x.force_model_cov, y.force_model_cov, rtol=1e-13, atol=0)
 
 
 @pytest.mark.parametrize("perp", [0.0, 0.05, 0.35])
 def test_force_error_split_along_and_across(perp: float) -> None:
     """Changing only the across-force term changes the variance across the force (and the
     vertical one) by exactly (perp^2 - 0.2^2) |f|^2 and leaves the along-force variance and
-    the along/across covariance as they were."""
+    the along/across covariance as they were. The friction terms are model error
+    (``force_model_cov``), as is everything of the force's covariance (upper bounds)."""
     iso, split = _obs(LiftConfig()), _obs(LiftConfig(force_perp_rel_std=perp))
     for x, y in zip(iso, split, strict=True):
         f = x.force[:2]
         fn2 = float(f @ f)
         u = f / np.sqrt(fn2)
         w = np.array([-u[1], u[0]])
-        cx, cy = x.force_cov[:2, :2], y.force_cov[:2, :2]
+        np.testing.assert_array_equal(x.force_cov, y.force_cov)
+        cx, cy = x.force_model_cov[:2, :2], y.force_model_cov[:2, :2]
         expected = (perp**2 - 0.2**2) * fn2
         assert u @ cy @ u == pytest.approx(u @ cx @ u, rel=1e-12)
         assert u @ cy @ w == pytest.approx(u @ cx @ w, abs=1e-12 * fn2)
         assert w @ cy @ w - w @ cx @ w == pytest.approx(expected, rel=1e-9, abs=1e-12)
-        assert y.force_cov[2, 2] - x.force_cov[2, 2] == pytest.approx(expected, rel=1e-9,
-                                                                       abs=1e-12)
-        assert np.all(np.linalg.eigvalsh(y.force_cov) > 0)
+        dz = y.force_model_cov[2, 2] - x.force_model_cov[2, 2]
+        assert dz == pytest.approx(expected, rel=1e-9, abs=1e-12)
+        assert np.all(np.linalg.eigvalsh(y.force_model_cov) > 0)
 
 
 def test_perp_rel_std_validated() -> None:

@@ -327,11 +327,17 @@ def _observation(
     # it also holds the oscillation the smoother removes) through the smoother's gain
     noise = kin.gain[0, i] ** 2 * force_res
     w = np.array([-u[1], u[0]])
-    force_cov = np.zeros((3, 3))
-    force_cov[:2, :2] = (noise + var_along * np.outer(u, u) + var_perp * np.outer(w, w)
-                         + var_rot * np.eye(2))
-    force_cov[2, 2] = (float(np.trace(noise)) / 2 + var_perp + var_rot
-                       + (cfg.fz_rel_std * fn) ** 2)
+    # Every term is an upper bound, not a noise model (the residual also holds the
+    # oscillation; friction varying between pushes, the rotation a translating label ignores,
+    # the unmeasured vertical force), so all of it is model error: it widens the distance
+    # but not the likelihood's normaliser (``Observation.force_model_cov``), which an
+    # inflated covariance would otherwise make rank the particles (here by the lever arm of
+    # the force about each COM). The kinematics' residual bound likewise.
+    force_model = np.zeros((3, 3))
+    force_model[:2, :2] = (noise + var_along * np.outer(u, u) + var_perp * np.outer(w, w)
+                           + var_rot * np.eye(2))
+    force_model[2, 2] = (float(np.trace(noise)) / 2 + var_perp + var_rot
+                         + (cfg.fz_rel_std * fn) ** 2)
 
     g2 = kin.gain[2, i]
     floor = 1e-8
@@ -351,10 +357,12 @@ def _observation(
         omega=np.array([0.0, 0.0, wz]),
         acceleration=np.array([ax, ay, 0.0]),
         alpha=np.array([0.0, 0.0, aw]),
-        kinematics_cov=np.diag(kin_var),
+        kinematics_cov=np.zeros((6, 6)),
+        kinematics_model_cov=np.diag(kin_var),
         contact_point=contact,
         force=np.array([f[0], f[1], 0.0]),
-        force_cov=force_cov,
+        force_cov=np.zeros((3, 3)),
+        force_model_cov=force_model,
         footprint=to_world(plate.footprint, kin.pose[i]),
         motion=motion,
         contact_cov=contact_cov,
