@@ -56,9 +56,14 @@ from agents.base import Agent
 from poke_gym.belief.credal import possibility_expectation_bounds
 from poke_gym.belief.evidence import compute_evidence
 from poke_gym.belief.filter import WEAK_PARAMETERS
-from poke_gym.belief.likelihood_rule import edge_spacing, wilks_region
+from poke_gym.belief.likelihood_rule import LikelihoodRule, spacing_margin, wilks_region
 from poke_gym.belief.observation import Observation
-from poke_gym.envs.experiment import enclosing_polygon, pose_error, result_observations
+from poke_gym.envs.experiment import (
+    _inflate,
+    enclosing_polygon,
+    pose_error,
+    result_observations,
+)
 from poke_gym.mechanics.wrench import validate_footprint
 from poke_gym.sim.behaviours import Behaviour, plan_ray
 from poke_gym.sim.camera import DepthImage, cast, ray_directions
@@ -393,22 +398,19 @@ def belief_view(belief: Any, level: float = 0.95, max_particles: int = 64) -> Be
     best (particles far below it stay outside the region after more data unless the best
     ones lose a lot), thinned to ``max_particles``.
     """
-    rule = belief.rule
-    dof = int(getattr(rule, "region_dof", 11))
-    extra = float(chi2.ppf(level, df=dof) - chi2.ppf(level, df=1)) + \
-        float(getattr(rule, "slack", 0.0))
+    rule = belief.rule if isinstance(belief.rule, LikelihoodRule) else LikelihoodRule()
+    dof = rule.region_dof
+    extra = float(chi2.ppf(level, df=dof) - chi2.ppf(level, df=1)) + rule.slack
     ll, theta = belief.log_lik, belief.particles
     sub = scored_subset(ll, max_particles, float(chi2.ppf(level, df=dof)))
     jitter, length = _ev_args(belief)
     return BeliefView(z=belief.coordinates[sub], theta=theta[sub], log_lik=ll[sub], subset=sub,
                       theta_all=theta, pad_factor=float(belief.options["pad_factor"]),
-                      edge_gaps=int(getattr(rule, "edge_gaps", 3)),
-                      edge_factor=float(getattr(rule, "edge_factor", 2.0)),
-                      sd_floor=np.where(WEAK_PARAMETERS, float(getattr(rule, "weak_sd_floor", 3.0)),
-                                        float(getattr(rule, "sd_floor", 0.5))),
+                      edge_gaps=rule.edge_gaps, edge_factor=rule.edge_factor,
+                      sd_floor=rule.sd_floors(theta.shape[1], WEAK_PARAMETERS),
                       support=belief.prior.support(), n_history=len(belief.history),
                       jitter=jitter, length=length, region_extra=extra,
-                      min_region=int(getattr(rule, "min_region", 8)))
+                      min_region=rule.min_region)
 
 
 def hypothetical_ratios(view: BeliefView, observations: list[Observation],
@@ -417,12 +419,15 @@ def hypothetical_ratios(view: BeliefView, observations: list[Observation],
 
     The particles keep their places; each one's cumulative log-likelihood gains the profile
     log-likelihood of every new observation; the intervals are the range of the likelihood
-    region (as the likelihood rule computes it), padded by the rule's margin and clipped to
-    the prior's support. The margin is ``pad_factor`` times the larger of ``edge_factor``
-    times the :func:`edge_spacing` of the region's scored particles (they are thinned, so
-    this is somewhat wider than the filter's own) and ``sd_floor`` times the standard
-    deviation of all particles weighted by their likelihood gain (the population after
-    resampling; the particles not scored are given the smallest gain of the scored ones).
+    region (as the likelihood rule computes it), padded by the rule's margin
+    (``likelihood_rule.spacing_margin``) and clipped to the prior's support: ``pad_factor``
+    times the larger of ``edge_factor`` times the edge spacing of the region's scored
+    particles and ``sd_floor`` times the standard deviation of all particles weighted by
+    their likelihood gain (the population after resampling; the particles not scored are
+    given the smallest gain of the scored ones). With every particle scored and no new
+    observation these are the filter's own ratios (tested); thinned to ``max_particles``
+    they are not (measured narrower on every parameter for two beliefs, com_z 0.49 against
+    0.63), and planners compare them across behaviours, ``GainTable.current`` included.
 
     Parameters
     ----------
@@ -450,8 +455,8 @@ def hypothetical_ratios(view: BeliefView, observations: list[Observation],
     std = np.sqrt(np.maximum(w @ (view.theta_all - mean) ** 2, 0.0))
     mask = wilks_region(ll, level, view.min_region, view.region_extra)
     inside = view.theta[mask]
-    pad = view.pad_factor * np.maximum(view.edge_factor * edge_spacing(inside, view.edge_gaps),
-                                       (view.sd_floor * std)[:, None])
+    pad = view.pad_factor * spacing_margin(inside, std, view.edge_gaps, view.edge_factor,
+                                           view.sd_floor)
     sup = view.support
     lo = np.clip(inside.min(axis=0) - pad[:, 0], sup[:, 0], sup[:, 1])
     hi = np.clip(inside.max(axis=0) + pad[:, 1], sup[:, 0], sup[:, 1])
@@ -568,10 +573,9 @@ class _ObsContext:
     """What turns a simulated state into an observation like the env's."""
 
     geometry: Any
+    experiment: Any  # the env's ExperimentConfig (its _inflate makes the covariances)
     force_cov: NDArray[np.float64]
-    force_model_cov: NDArray[np.float64]
     contact_cov: NDArray[np.float64]
-    kin_model_cov: NDArray[np.float64]
     pose_err: float
     motions: tuple[str, ...]
     contact_force: float
@@ -588,10 +592,8 @@ def _obs_context(env: Any, tip_radius: float, band: float = 1.25) -> _ObsContext
     p_std = np.asarray(noise.tip_pos, dtype=np.float64) / np.sqrt(block)
     s = cfg.estimation
     return _ObsContext(
-        geometry=env.geometry,
-        force_cov=np.diag(f_std ** 2), force_model_cov=np.eye(3) * cfg.force_floor ** 2,
+        geometry=env.geometry, experiment=cfg, force_cov=np.diag(f_std ** 2),
         contact_cov=np.diag(p_std ** 2 + tip_radius ** 2 / 3.0),
-        kin_model_cov=np.diag([cfg.accel_floor ** 2] * 3 + [cfg.alpha_floor ** 2] * 3),
         pose_err=pose_error(noise, cfg, block), motions=tuple(cfg.motions),
         contact_force=float(cfg.contact_force), speed=float(s.speed_threshold),
         spin=float(s.spin_threshold), max_instants=int(s.max_instants), band=float(band))
@@ -680,12 +682,11 @@ def _instant_obs(world: Any, model: mujoco.MjModel, d: mujoco.MjData,
     if len(poly) == 0:
         return None
     foot = validate_footprint(enclosing_polygon(poly, ctx.pose_err + 1e-6), convexify=True)
-    return Observation(position=pos, rotation=rot, velocity=v, omega=w, acceleration=acc,
-                       alpha=alpha, kinematics_cov=np.zeros((6, 6)), contact_point=point,
-                       force=force, force_cov=ctx.force_cov, footprint=foot, motion=motion,
-                       contact_cov=ctx.contact_cov, time=float(d.time),
-                       force_model_cov=ctx.force_model_cov,
-                       kinematics_model_cov=ctx.kin_model_cov)
+    obs = Observation(position=pos, rotation=rot, velocity=v, omega=w, acceleration=acc,
+                      alpha=alpha, kinematics_cov=np.zeros((6, 6)), contact_point=point,
+                      force=force, force_cov=ctx.force_cov, footprint=foot, motion=motion,
+                      contact_cov=ctx.contact_cov, time=float(d.time))
+    return _inflate(obs, ctx.experiment)  # the env's covariance split (noise-free kinematics)
 
 
 # ------------------------------------------------------------------ the batch

@@ -227,3 +227,23 @@ def test_the_noise_covariance_does_not_depend_on_the_mass():
     full = implied_table_wrench(still, m, cb, ib).cov  # the force block: m^2 (A + floor^2)
     assert full[1, 0, 0] - full[0, 0, 0] == pytest.approx(
         (3.0 ** 2 - 0.2 ** 2) * (0.3 + cfg.accel_floor ** 2), rel=1e-9)
+
+
+def test_steady_drops_moving_instants_at_a_start_or_stop_only():
+    """Hand-made label streams: moving instants within ``guard`` samples of a resting
+    instant, or of a refusal run that touches one, are dropped; refusals between two moving
+    cases (translating <-> rotating) and at the stream's start are no start or stop."""
+    from poke_gym.envs.experiment import _steady
+
+    s, t, r, n = "stationary", "translating", "rotating", None
+    labels = [s, s, n, n, t, t, t, t, t, n, r, r, r, r, n, n, s]
+    keep = _steady(labels, 2)
+    # the refusal runs at 2-3 and 14-15 touch rest: moving instants at 4-5 and 12-13 go;
+    # the refusal at 9 sits between translating and rotating: 7, 8, 10, 11 stay
+    expected = [True] * 17
+    for i in (4, 5, 12, 13):
+        expected[i] = False
+    assert keep.tolist() == expected
+    assert _steady(labels, 0).all()
+    assert _steady([n, n, t, t, t], 1).all()  # refusals at the start touch no rest
+    assert _steady([t, t, s], 1).tolist() == [True, False, True]

@@ -761,3 +761,39 @@ def test_cached_intervals_follow_every_change_of_the_belief(tmp_path, monkeypatc
     g = BoundedParticleFilter.load(tmp_path / "b.npz", prior=f.prior)
     assert np.array_equal(g.interval_array(), kept)
     assert np.array_equal(f.interval_array(0.5), fresh(f, 0.5))
+
+
+def test_weak_parameters_get_the_larger_floor_and_old_pickles_load():
+    """The weak columns' margin floor is weak_sd_floor population sds (hand-computed), the
+    others' sd_floor; an Observation or LikelihoodRule pickled before the new fields
+    unpickles with their defaults (no model error; the edge margin's constants)."""
+    import pickle
+
+    from poke_gym.belief.evidence import check_observation
+    from poke_gym.belief.filter import WEAK_PARAMETERS
+    from poke_gym.belief.likelihood_rule import LikelihoodRule
+
+    rng = np.random.default_rng(8)
+    vals = rng.normal(size=(40, 11)) * np.linspace(1.0, 3.0, 11)
+    w = rng.uniform(0.5, 1.5, 40)
+    w /= w.sum()
+    std = np.sqrt(w @ (vals - w @ vals) ** 2)
+    rule = LikelihoodRule(edge_factor=0.0)  # the floors alone
+    rule.reset(40)
+    got = rule.margin(vals, 0.95, w, WEAK_PARAMETERS)
+    want = np.where(WEAK_PARAMETERS, 3.0, 0.5) * std
+    np.testing.assert_allclose(got, np.stack([want, want], axis=1), rtol=1e-12)
+    assert WEAK_PARAMETERS.tolist() == [name[0] == "i" for name in PARAMETER_NAMES]
+
+    old_rule = LikelihoodRule()
+    for key in ("edge_gaps", "edge_factor", "sd_floor", "weak_sd_floor"):
+        del old_rule.__dict__[key]
+    back = pickle.loads(pickle.dumps(old_rule))
+    assert (back.edge_gaps, back.edge_factor, back.sd_floor, back.weak_sd_floor) == \
+        (3, 2.0, 0.5, 3.0)
+    box = _box(rng)
+    obs = _push(box, rng, "translating")
+    for key in ("force_model_cov", "kinematics_model_cov"):
+        del obs.__dict__[key]
+    again = check_observation(pickle.loads(pickle.dumps(obs)))
+    assert not np.any(again.force_model_cov) and not np.any(again.kinematics_model_cov)

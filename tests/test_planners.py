@@ -223,9 +223,8 @@ def test_representatives_brute_force():
 
 
 def _ctx(band: float) -> _ObsContext:
-    return _ObsContext(geometry=None, force_cov=np.eye(3), force_model_cov=np.eye(3),
-                       contact_cov=np.eye(3),
-                       kin_model_cov=np.eye(6), pose_err=0.0, motions=(), contact_force=0.3,
+    return _ObsContext(geometry=None, experiment=None, force_cov=np.eye(3),
+                       contact_cov=np.eye(3), pose_err=0.0, motions=(), contact_force=0.3,
                        speed=5e-3, spin=5e-2, max_instants=4, band=band)
 
 

@@ -232,7 +232,8 @@ class Gaussian:
     Attributes
     ----------
     wrench : (n, 6) implied table wrench (N, N m about each particle's COM), world frame.
-    cov : (n, 6, 6) covariance including the jitter floor.
+    cov : (n, 6, 6) covariance of noise and model error, with the jitter floor (the
+        distance's metric).
     com : (n, 3) world COM of each particle, m.
     log_norm : (n,) ``-0.5 log det(2 pi S)``, ``S`` the noise covariance (without the
         observation's model error); an upper bound of the log-likelihood.

@@ -14,9 +14,10 @@ particle got there, so they stay meaningful after resampling.
 
 Intervals: the rule's interval per parameter (default: the range over the particles of a
 likelihood region containing the Wilks region), padded outward by ``pad_factor`` times the
-rule's margin (:meth:`~poke_gym.belief.rules_base.UpdateRule.margin`; default rule: twice the
-local particle spacing at the region's edges, ``likelihood_rule.edge_spacing``) and clipped to
-the prior's support. The padding errs toward the larger set: the particles inside a region
+rule's margin (:meth:`~poke_gym.belief.rules_base.UpdateRule.margin`; default rule: the larger
+of twice the local particle spacing at the region's edges, ``likelihood_rule.edge_spacing``,
+and 0.5 population sd, 3 sd for the weakly identified inertia terms) and clipped to the
+prior's support. The padding errs toward the larger set: the particles inside a region
 rarely reach its boundary.
 
 Cost: the observation history is kept (it is small) and every Metropolis proposal is scored
@@ -361,7 +362,8 @@ class BoundedParticleFilter:
         ``bench_env_step``: 10.6x either way.)"""
         n, t = self._per_obs.shape
         act = getattr(self, "_active", None)
-        if act is None or act.ndim != 3 or act.shape[0] != n or act.shape[1] > t:
+        if act is None or act.ndim != 3 or act.shape[0] != n or act.shape[1] > t \
+                or act.shape[2] != 6:
             act = np.full((n, 0, 6), -1, dtype=np.int16)
         if act.shape[1] < t:
             act = np.concatenate([act, np.full((n, t - act.shape[1], 6), -1, np.int16)], axis=1)
@@ -587,6 +589,7 @@ class BoundedParticleFilter:
             "rng": self.rng.bit_generator.state, "stats": self._stats,
             "degenerate": self.degenerate, "has_com_inside": self.prior.com_inside is not None,
             "n_history": len(self._history),
+            "margin_version": 2,  # pad_factor multiplies UpdateRule.margin (was: in sd)
             "motions": [o.motion for o in self._history],
             "times": [float(o.time).hex() for o in self._history],
         }
@@ -645,7 +648,10 @@ class BoundedParticleFilter:
         _check_loaded(z, arrays["logw"], arrays["per_obs"], int(meta["n_history"]))
         self.prior, self.rng = prior, rng
         self.rule_name, self.rule_options = meta["rule"], meta["rule_options"]
-        self.options = check_options(meta["options"])
+        options = dict(meta["options"])
+        if "margin_version" not in meta and "pad_factor" in options:  # an older file: its
+            options["pad_factor"] = float(options["pad_factor"]) / 3.0  # factor was in sd
+        self.options = check_options(options)
         self._rule = make_rule(self.rule_name, **self.rule_options)
         self._n = z.shape[0]
         self._support = prior.support()

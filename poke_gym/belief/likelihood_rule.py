@@ -8,7 +8,8 @@ probability of ``{k}`` is ``pi_k``, its lower probability ``1 - max_{j != k} pi_
 projection of the likelihood-ratio (Wilks) region ``-2 (l_k - l_max) <= chi2_1(level)``: the
 range over the particles of a larger likelihood region (``region_dof``, see
 :class:`LikelihoodRule`), padded outward by the local particle spacing at the region's edges
-(:func:`edge_spacing`) and clipped to the prior's support. Its coverage is measured
+(:func:`edge_spacing`), at least a floor in population standard deviations
+(:func:`spacing_margin`), and clipped to the prior's support. Its coverage is measured
 (``benchmarks.filter_study``, ``benchmarks.env_coverage``, ``training.fit_log``), not assumed.
 """
 
@@ -28,7 +29,8 @@ from poke_gym.belief.rules_base import (
     register_rule,
 )
 
-__all__ = ["LikelihoodRule", "edge_spacing", "possibility_bounds", "wilks_region"]
+__all__ = ["LikelihoodRule", "edge_spacing", "possibility_bounds", "spacing_margin",
+           "wilks_region"]
 
 
 def possibility_bounds(
@@ -120,6 +122,16 @@ def edge_spacing(values: NDArray[np.float64], k: int = 3) -> NDArray[np.float64]
     return out
 
 
+def spacing_margin(inside: NDArray[np.float64], std: NDArray[np.float64], edge_gaps: int,
+                   edge_factor: float, sd_floor: float | NDArray[np.float64]
+                   ) -> NDArray[np.float64]:
+    """The likelihood rule's margin: per side the larger of ``edge_factor`` times the
+    :func:`edge_spacing` of the region's values ``inside`` (k, p) and ``sd_floor`` (scalar or
+    (p,)) times the population standard deviations ``std`` (p,). Returns (p, 2)."""
+    floor = np.broadcast_to(np.asarray(sd_floor, dtype=np.float64), std.shape) * std
+    return np.maximum(edge_factor * edge_spacing(inside, edge_gaps), floor[:, None])
+
+
 class LikelihoodRule(UpdateRule):
     """Relative profile likelihood as a possibility distribution over the particles.
 
@@ -175,6 +187,11 @@ class LikelihoodRule(UpdateRule):
         self.weak_sd_floor = float(weak_sd_floor)
         self.log_lik = np.zeros(0)
 
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        # pickles from before the edge margin: its defaults
+        defaults = {"edge_gaps": 3, "edge_factor": 2.0, "sd_floor": 0.5, "weak_sd_floor": 3.0}
+        self.__dict__.update({**defaults, **state})
+
     def reset(self, n: int) -> None:
         self.log_lik = np.zeros(int(n))
 
@@ -216,12 +233,16 @@ class LikelihoodRule(UpdateRule):
         the region's particles and ``sd_floor`` (``weak_sd_floor`` where ``weak``) weighted
         population standard deviations."""
         vals = np.asarray(values, dtype=np.float64)
-        edge = self.edge_factor * edge_spacing(vals[self.region_mask(level)], self.edge_gaps)
-        k = np.full(vals.shape[1], self.sd_floor)
+        std = super().margin(vals, level, weights)[:, 0] / self.margin_sd
+        return spacing_margin(vals[self.region_mask(level)], std, self.edge_gaps,
+                              self.edge_factor, self.sd_floors(vals.shape[1], weak))
+
+    def sd_floors(self, p: int, weak: NDArray[np.bool_] | None = None) -> NDArray[np.float64]:
+        """(p,) the margin's floor per column, in population standard deviations."""
+        k = np.full(p, self.sd_floor)
         if weak is not None:
             k = np.where(np.asarray(weak, dtype=bool), self.weak_sd_floor, k)
-        floor = (k / self.margin_sd)[:, None] * super().margin(vals, level, weights)
-        return np.maximum(edge, floor)
+        return k
 
     def intervals(
         self,

@@ -556,22 +556,6 @@ def _cone_warm(at, an, s2, t, rtol, atol, lrtol, latol, cap, mu, idx, start, i, 
 
 
 @njit(cache=True, error_model="numpy")
-def _cone_one(a, t, rtol, atol, lrtol, latol, cap, mu, an, idx, work, h, r, at, sc):
-    """One cold case of Lawson-Hanson NNLS; returns (d2, ok) and fills mu (m,).
-
-    a (m, d) are the generators and t (d,) the target (whitened units). an (m,), idx (d+2,)
-    int, work (4, d+2), h (d+2, d+2), r (d,), at (d, m) and sc (m,) are scratch space."""
-    m, d = a.shape
-    for j in range(m):
-        for q in range(d):
-            at[q, j] = a[j, q]  # transposed: the score loops run along generators
-    s2 = _cone_norms(at, t, an)
-    r2, ok, _ = _cone_solve(at, an, s2, t, rtol, atol, lrtol, latol, cap, mu, idx, 0, work, h,
-                            r, sc)
-    return r2, ok
-
-
-@njit(cache=True, error_model="numpy")
 def cone_batch(points, target, rtol, atol, lrtol, latol, cap, start):
     """Batched driver: points (n, m, d), target (n, d), warm sets start (n, d) int (-1
     padded; a (0, d) array for none) -> weights (n, m), d2, ok (n,), final active sets

@@ -91,6 +91,11 @@ class Observation:
     force_model_cov: NDArray[np.float64] = field(default_factory=lambda: np.zeros((3, 3)))
     kinematics_model_cov: NDArray[np.float64] = field(default_factory=lambda: np.zeros((6, 6)))
 
+    def __setstate__(self, state: dict[str, object]) -> None:
+        # pickles from before the model-error fields: none
+        defaults = {"force_model_cov": np.zeros((3, 3)), "kinematics_model_cov": np.zeros((6, 6))}
+        self.__dict__.update({**defaults, **state})
+
     def __post_init__(self) -> None:
         put = object.__setattr__
         for name in ("position", "velocity", "omega", "acceleration", "alpha",

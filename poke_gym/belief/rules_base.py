@@ -52,8 +52,9 @@ class Evidence:
     Attributes
     ----------
     wrench : (n, 6) table wrench implied by Newton-Euler for each particle (force, torque).
-    cov : (n, 6, 6) covariance of ``wrench`` (force noise, contact-point noise and kinematic
-        noise, linearised per particle, plus the filter's jitter floor); N^2, N^2 m, N^2 m^2.
+    cov : (n, 6, 6) covariance of ``wrench`` (force, contact-point and kinematic noise and
+        the observation's model error, linearised per particle, plus the filter's jitter
+        floor); N^2, N^2 m, N^2 m^2.
     vertices : (n, m, 6) vertices of each particle's support wrench hull for unit normal
         force (``support_wrench_hull_batch``); the table wrench must lie in ``N * conv(vertices)``
         for some normal force ``N >= 0`` (N).

@@ -62,10 +62,11 @@ class ExperimentConfig:
     guard : an instant is also dropped when a pivoting or tilted instant lies within this many
         (block-averaged) samples of it: impacts and rocking inside the fit window bias its
         accelerations. Dropping data is sound (the belief stays wider).
-    transition_guard : a moving instant is also dropped when a resting or unlabelled
-        instant lies within this many (block-averaged) samples of it (the fit window): the
-        object starts or stops inside the window, and the fit smooths that acceleration step
-        (see ``_steady``). 0 keeps them.
+    transition_guard : a moving instant is also dropped when a resting instant, or a run
+        of refused instants touching one, lies within this many (block-averaged) samples of
+        it: the object starts or stops inside the fit window, and the fit smooths that
+        acceleration step (see ``_steady``). Keep it at least ``estimation.half_window`` (the
+        fit's half-width, 10 by default). 0 keeps them.
     free_space : also cut the outer bound with the tip's free space (sound, ~1-2 s a call).
     workspace : (lo, hi) box around the marker known to contain the object, marker frame, m.
     """
