@@ -157,7 +157,7 @@ def test_topple_observations_come_from_flat_instants_of_the_true_stream():
   <site name="marker" pos="0 0 0.02"/>
 </body>"""
     world = PokeWorld(cube, rng)
-    cfg = ExperimentConfig()
+    cfg = ExperimentConfig(tilt_max=0.02, guard=10)  # the tilt drop on (off by default)
     topples = [b.index for b in world.behaviours if b.kind == "topple"]
     for b in topples[:2]:  # the third topple then tilts the cube without tipping it over
         world.run_behaviour(b)
@@ -177,7 +177,7 @@ def test_topple_observations_come_from_flat_instants_of_the_true_stream():
 
     # Truth oracle (the simulator's true orientation): without the tilt drop, this topple
     # gives observations of a visibly tilted object; with it, none above the threshold.
-    assert max(true_tilts(ExperimentConfig(tilt_max=10.0, guard=0)), default=0.0) > 3 * limit
+    assert max(true_tilts(ExperimentConfig()), default=0.0) > 3 * limit  # the default keeps them
     assert all(t <= limit for t in true_tilts(cfg))
 
 

@@ -57,11 +57,16 @@ class ExperimentConfig:
         docs/env.md). Leaving data out is sound (the belief stays wider).
     tilt_max : an instant is dropped when the measured body z axis has turned by more than
         this (rad, plus ``sigma_margin`` times the averaged tracker rotation noise) from its
-        direction at the start of the behaviour: a tilted object rests on an edge or rocks, the
-        contact the stationary/translating/rotating hulls assume (see docs/env.md).
+        direction at the start of the behaviour. Default pi: off. A tilted object rests on an
+        edge; its footprint (the outer bound placed with the measured pose, cut at the table)
+        is then that edge region, and the flat hulls over it are a superset of the contact.
+        With the floors as model error, keeping tilted instants covered the truth in 60 of 60
+        episodes for all 11 parameters and narrowed mass from 0.67 to 0.51 (docs/env.md); 0.02
+        was the default before.
     guard : an instant is also dropped when a pivoting or tilted instant lies within this many
         (block-averaged) samples of it: impacts and rocking inside the fit window bias its
-        accelerations. Dropping data is sound (the belief stays wider).
+        accelerations (default 0: the model-error floors cover them, measured as above; 10
+        before). Pivoting instants themselves are left out by ``motions``.
     transition_guard : a moving instant is also dropped when a resting instant, or a run
         of refused instants touching one, lies within this many (block-averaged) samples of
         it: the object starts or stops inside the fit window, and the fit smooths that
@@ -83,8 +88,8 @@ class ExperimentConfig:
     top_pad: float = 0.01
     contact_force: float = 0.3
     rest_samples: int = 50
-    tilt_max: float = 0.02
-    guard: int = 10
+    tilt_max: float = float(np.pi)
+    guard: int = 0
     transition_guard: int = 10
     free_space: bool = False
     motions: tuple[str, ...] = ("stationary", "translating", "rotating")
