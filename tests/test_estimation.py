@@ -365,6 +365,30 @@ def test_pipeline_on_synthetic_push_recovers_the_motion():
         assert np.all(np.abs(o.acceleration - acc) < 4 * sd)
 
 
+def test_pipeline_label_filter_refuses_instants_and_checks_its_length():
+    """A label filter's refusals never become observations, the estimate holds its labels,
+    and a filter returning the wrong number of labels is an error."""
+    rng = np.random.default_rng(34)
+    t = _times(rng, 300)
+    pos = np.array([0.0, 0.0, 0.03]) + np.array([0.05, 0.02, 0.0]) * t[:, None]
+    rot = np.broadcast_to(np.eye(3), (300, 3, 3))
+    pn, rn = _noisy(rng, pos, rot, 1e-4, 1e-3)
+    forces = np.array([3.0, -1.0, 0.0]) + rng.normal(0, 0.05, (300, 3))
+    fp = np.array([[0.0, 0.0], [0.1, 0.0], [0.1, 0.1], [0.0, 0.1]])
+    cfg = EstimationSettings(half_window=8, max_instants=5)
+
+    def second_half_only(labels):
+        return [None if i < 150 else lab for i, lab in enumerate(labels)]
+
+    est = experiment_observations(t, pn, rn, 1e-4, 1e-3, pos + 0.02, forces, np.eye(3) * 0.0025,
+                                  fp, settings=cfg, label_filter=second_half_only)
+    assert est.observations and all(int(i) >= 150 for i in est.indices)
+    assert all(lab is None for lab in est.labels[:150])
+    with pytest.raises(ValueError, match="label_filter returned 299"):
+        experiment_observations(t, pn, rn, 1e-4, 1e-3, pos + 0.02, forces, np.eye(3) * 0.0025,
+                                fp, settings=cfg, label_filter=lambda labels: labels[1:])
+
+
 def test_build_observations_rejects_unlabelled_instant():
     rng = np.random.default_rng(33)
     kin, forces, _ = _experiment(rng, n=60)

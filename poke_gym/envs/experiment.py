@@ -19,14 +19,7 @@ from numpy.typing import NDArray
 
 from poke_gym.belief.observation import Observation
 from poke_gym.belief.particles import Prior
-from poke_gym.estimation import (
-    EstimationSettings,
-    ExperimentEstimate,
-    build_observations,
-    estimate_kinematics,
-    motion_labels,
-    select_instants,
-)
+from poke_gym.estimation import EstimationSettings, ExperimentEstimate, experiment_observations
 from poke_gym.geometry import GeometryBounds
 from poke_gym.mechanics.wrench import validate_footprint
 from poke_gym.sim import BehaviourResult, DepthImage, SensorNoise
@@ -302,8 +295,9 @@ def result_observations(result: BehaviourResult, geom: GeometryBounds, noise: Se
 
     The streams are block-averaged over ``cfg.block`` samples (noise variances divided by
     the block size) and go through the steps of
-    :func:`poke_gym.estimation.experiment_observations` (kinematics, labels, then the tilt
-    drop of :func:`_untilted`, instant selection, records); the table footprint at each
+    :func:`poke_gym.estimation.experiment_observations` (kinematics, labels, then the env's
+    refusals as its ``label_filter``: the tilt drop of :func:`_untilted` and the start/stop
+    drop of :func:`_steady`; instant selection, records); the table footprint at each
     instant is the outer geometry bound placed with the measured pose, enclosed in an octagon
     dilated by the pose error.
 
@@ -332,21 +326,18 @@ def result_observations(result: BehaviourResult, geom: GeometryBounds, noise: Se
     err = pose_error(noise, cfg, st.block)
     rot = quat_to_mats(st.marker_quat)  # (the same bits as row by row)
     foot = _footprints(geom, st.marker_pos, rot, z_tol=err + 1e-3, pad=err)
-    kin = estimate_kinematics(st.times, st.marker_pos, st.marker_quat,
-                              np.asarray(noise.marker_pos) * scale,
-                              np.asarray(noise.marker_rot) * scale, half_window=s.half_window,
-                              degree=s.degree, rotation_noise_frame=s.rotation_noise_frame)
-    raw = motion_labels(kin, s.speed_threshold, s.spin_threshold, s.margin)
-    keep = _untilted(rot, raw, cfg.tilt_max + cfg.sigma_margin * float(np.max(noise.marker_rot))
-                     * scale, cfg.guard)
-    keep &= _steady(raw, cfg.transition_guard)
-    labels = [lab if lab in cfg.motions and ok else None for lab, ok in zip(raw, keep, strict=True)]
-    idx = select_instants(kin, labels, st.tip_force, force_cov, touching, s.max_instants,
-                          s.per_case, s.min_separation)
-    obs = build_observations(kin, idx, labels, st.contact_point, st.tip_force, force_cov, foot,
-                             contact_cov, s.smooth_force)
-    return ExperimentEstimate(kinematics=kin, labels=labels, indices=idx,
-                              observations=[_inflate(o, cfg) for o in obs])
+    tilt = cfg.tilt_max + cfg.sigma_margin * float(np.max(noise.marker_rot)) * scale
+
+    def refuse(raw: list[str | None]) -> list[str | None]:
+        keep = _untilted(rot, raw, tilt, cfg.guard) & _steady(raw, cfg.transition_guard)
+        return [lab if lab in cfg.motions and ok else None
+                for lab, ok in zip(raw, keep, strict=True)]
+
+    est = experiment_observations(
+        st.times, st.marker_pos, st.marker_quat, np.asarray(noise.marker_pos) * scale,
+        np.asarray(noise.marker_rot) * scale, st.contact_point, st.tip_force, force_cov, foot,
+        in_contact=touching, contact_cov=contact_cov, settings=s, label_filter=refuse)
+    return replace(est, observations=[_inflate(o, cfg) for o in est.observations])
 
 
 def _untilted(rot: NDArray[np.float64], labels: list[str | None], tilt: float,

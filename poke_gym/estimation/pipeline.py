@@ -7,6 +7,7 @@ and recorded logs.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -71,6 +72,7 @@ def experiment_observations(
     in_contact: ArrayLike | None = None,
     contact_cov: ArrayLike | None = None,
     settings: EstimationSettings | None = None,
+    label_filter: Callable[[list[str | None]], list[str | None]] | None = None,
 ) -> ExperimentEstimate:
     """Observations of one experiment from its synchronised sensor streams.
 
@@ -89,6 +91,9 @@ def experiment_observations(
     in_contact : (T,) bool, tip touching (default all).
     contact_cov : (3, 3) or (T, 3, 3) contact-point covariance, m^2.
     settings : the chain's settings (defaults if None).
+    label_filter : applied to the motion labels before the instants are selected (a caller's
+        own refusals, e.g. the env's tilt and start/stop drops); it returns T labels, None
+        for a refused instant. The estimate holds the filtered labels.
 
     Returns
     -------
@@ -99,6 +104,11 @@ def experiment_observations(
                               half_window=s.half_window, degree=s.degree,
                               rotation_noise_frame=s.rotation_noise_frame)
     labels = motion_labels(kin, s.speed_threshold, s.spin_threshold, s.margin)
+    if label_filter is not None:
+        labels = list(label_filter(labels))
+        if len(labels) != len(kin.times):
+            raise ValueError(f"experiment_observations: label_filter returned {len(labels)} "
+                             f"labels for {len(kin.times)} instants")
     idx = select_instants(kin, labels, forces, force_cov, in_contact, s.max_instants,
                           s.per_case, s.min_separation)
     obs = build_observations(kin, idx, labels, contact_points, forces, force_cov, footprint,
