@@ -58,6 +58,7 @@ from poke_gym.belief.evidence import compute_evidence
 from poke_gym.belief.filter import WEAK_PARAMETERS
 from poke_gym.belief.likelihood_rule import LikelihoodRule, spacing_margin, wilks_region
 from poke_gym.belief.observation import Observation
+from poke_gym.belief.rules_base import weighted_std
 from poke_gym.envs.experiment import (
     _inflate,
     enclosing_polygon,
@@ -451,8 +452,7 @@ def hypothetical_ratios(view: BeliefView, observations: list[Observation],
     full[view.subset] = gain
     w = np.exp(full - full.max())
     w /= w.sum()
-    mean = w @ view.theta_all
-    std = np.sqrt(np.maximum(w @ (view.theta_all - mean) ** 2, 0.0))
+    std = weighted_std(view.theta_all, w)
     mask = wilks_region(ll, level, view.min_region, view.region_extra)
     inside = view.theta[mask]
     pad = view.pad_factor * spacing_margin(inside, std, view.edge_gaps, view.edge_factor,

@@ -27,6 +27,7 @@ from poke_gym.belief.rules_base import (
     UpdateRule,
     as_margin,
     register_rule,
+    weighted_std,
 )
 
 __all__ = ["LikelihoodRule", "edge_spacing", "possibility_bounds", "spacing_margin",
@@ -188,9 +189,8 @@ class LikelihoodRule(UpdateRule):
         self.log_lik = np.zeros(0)
 
     def __setstate__(self, state: dict[str, Any]) -> None:
-        # pickles from before the edge margin: its defaults
-        defaults = {"edge_gaps": 3, "edge_factor": 2.0, "sd_floor": 0.5, "weak_sd_floor": 3.0}
-        self.__dict__.update({**defaults, **state})
+        # pickles from before the edge margin get the constructor's defaults for it
+        self.__dict__.update({**LikelihoodRule().__dict__, **state})
 
     def reset(self, n: int) -> None:
         self.log_lik = np.zeros(int(n))
@@ -233,9 +233,9 @@ class LikelihoodRule(UpdateRule):
         the region's particles and ``sd_floor`` (``weak_sd_floor`` where ``weak``) weighted
         population standard deviations."""
         vals = np.asarray(values, dtype=np.float64)
-        std = super().margin(vals, level, weights)[:, 0] / self.margin_sd
-        return spacing_margin(vals[self.region_mask(level)], std, self.edge_gaps,
-                              self.edge_factor, self.sd_floors(vals.shape[1], weak))
+        return spacing_margin(vals[self.region_mask(level)], weighted_std(vals, weights),
+                              self.edge_gaps, self.edge_factor,
+                              self.sd_floors(vals.shape[1], weak))
 
     def sd_floors(self, p: int, weak: NDArray[np.bool_] | None = None) -> NDArray[np.float64]:
         """(p,) the margin's floor per column, in population standard deviations."""

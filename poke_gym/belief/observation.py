@@ -6,7 +6,7 @@ is reduced to this record. Everything is in the world frame (z up, table at z = 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import MISSING, dataclass, field, fields
 
 import numpy as np
 from numpy.typing import NDArray
@@ -92,8 +92,9 @@ class Observation:
     kinematics_model_cov: NDArray[np.float64] = field(default_factory=lambda: np.zeros((6, 6)))
 
     def __setstate__(self, state: dict[str, object]) -> None:
-        # pickles from before the model-error fields: none
-        defaults = {"force_model_cov": np.zeros((3, 3)), "kinematics_model_cov": np.zeros((6, 6))}
+        # pickles from before a field with a default (the model-error covariances) get it
+        defaults = {f.name: f.default_factory() for f in fields(self)
+                    if f.default_factory is not MISSING}
         self.__dict__.update({**defaults, **state})
 
     def __post_init__(self) -> None:

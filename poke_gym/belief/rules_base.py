@@ -39,6 +39,7 @@ __all__ = [
     "available_rules",
     "make_rule",
     "register_rule",
+    "weighted_std",
 ]
 
 
@@ -153,10 +154,7 @@ class UpdateRule(ABC):
         -------
         (p, 2) margins below and above (>= 0, physical units).
         """
-        vals = np.asarray(values, dtype=np.float64)
-        w = np.asarray(weights, dtype=np.float64)
-        mean = w @ vals
-        std = np.sqrt(np.maximum(w @ (vals - mean) ** 2, 0.0))
+        std = weighted_std(values, weights)
         return np.repeat((float(self.margin_sd) * std)[:, None], 2, axis=1)
 
     @abstractmethod
@@ -280,3 +278,12 @@ def as_margin(pad: NDArray[np.float64], p: int) -> NDArray[np.float64]:
     if not (np.all(np.isfinite(arr)) and np.all(arr >= 0.0)):
         raise ValueError("pad: margins must be finite and >= 0")
     return arr
+
+
+def weighted_std(values: NDArray[np.float64], weights: NDArray[np.float64]) -> NDArray[np.float64]:
+    """(p,) standard deviation of each column of ``values`` (n, p) under normalised
+    ``weights`` (n,) (the population's spread the interval margins are measured in)."""
+    vals = np.asarray(values, dtype=np.float64)
+    w = np.asarray(weights, dtype=np.float64)
+    mean = w @ vals
+    return np.sqrt(np.maximum(w @ (vals - mean) ** 2, 0.0))
