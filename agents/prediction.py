@@ -60,8 +60,8 @@ from poke_gym.belief.likelihood_rule import LikelihoodRule, spacing_margin, wilk
 from poke_gym.belief.observation import Observation
 from poke_gym.belief.rules_base import weighted_std
 from poke_gym.envs.experiment import (
-    _inflate,
     enclosing_polygon,
+    model_error_split,
     pose_error,
     result_observations,
 )
@@ -573,7 +573,7 @@ class _ObsContext:
     """What turns a simulated state into an observation like the env's."""
 
     geometry: Any
-    experiment: Any  # the env's ExperimentConfig (its _inflate makes the covariances)
+    experiment: Any  # the env's ExperimentConfig (for model_error_split)
     force_cov: NDArray[np.float64]
     contact_cov: NDArray[np.float64]
     pose_err: float
@@ -686,7 +686,7 @@ def _instant_obs(world: Any, model: mujoco.MjModel, d: mujoco.MjData,
                       alpha=alpha, kinematics_cov=np.zeros((6, 6)), contact_point=point,
                       force=force, force_cov=ctx.force_cov, footprint=foot, motion=motion,
                       contact_cov=ctx.contact_cov, time=float(d.time))
-    return _inflate(obs, ctx.experiment)  # the env's covariance split (noise-free kinematics)
+    return model_error_split(obs, ctx.experiment)  # the env's split (noise-free kinematics)
 
 
 # ------------------------------------------------------------------ the batch

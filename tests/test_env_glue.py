@@ -192,7 +192,7 @@ def test_the_noise_covariance_does_not_depend_on_the_mass():
 
     from poke_gym.belief.observation import Observation
     from poke_gym.belief.particles import inertia_matrix
-    from poke_gym.envs.experiment import _inflate
+    from poke_gym.envs.experiment import model_error_split
     from poke_gym.mechanics.newton_euler import implied_table_wrench
 
     rng = np.random.default_rng(5)
@@ -209,7 +209,7 @@ def test_the_noise_covariance_does_not_depend_on_the_mass():
     z[:, 5:8] = np.log(0.03)
     cfg = ExperimentConfig()
     m, cb, ib = np.exp(z[:, 0]), z[:, 1:4], inertia_matrix(z)
-    still = _inflate(base, cfg)
+    still = model_error_split(base, cfg)
     assert not np.any(still.acceleration) and not np.any(still.alpha)
     assert not np.any(still.kinematics_cov)
     np.testing.assert_array_equal(still.force_cov, base.force_cov)
@@ -217,7 +217,7 @@ def test_the_noise_covariance_does_not_depend_on_the_mass():
     np.testing.assert_allclose(np.diag(still.kinematics_model_cov)[:3],
                                0.3 + cfg.accel_floor ** 2)
     assert not np.any(still.kinematics_model_cov[3:])
-    moving = _inflate(replace(base, motion="translating", velocity=[0.05, 0.0, 0.0]), cfg)
+    moving = model_error_split(replace(base, motion="translating", velocity=[0.05, 0.0, 0.0]), cfg)
     assert not np.any(moving.kinematics_cov)
     np.testing.assert_allclose(np.diag(moving.kinematics_model_cov),
                                [0.3 + cfg.accel_floor ** 2] * 3 + [0.3 + cfg.alpha_floor ** 2] * 3)

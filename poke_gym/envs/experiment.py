@@ -44,7 +44,8 @@ class ExperimentConfig:
         measured), so observations are made less certain (wider: sound). They are model
         error (``Observation.force_model_cov``, ``kinematics_model_cov``): they widen each
         particle's distance (the linear one as ``m^2 accel_floor^2`` for its own mass) but not
-        its normaliser; the angular one enters moving instants only (see ``_inflate``).
+        its normaliser; the angular one enters moving instants only (see
+        ``model_error_split``).
     motions : motion cases turned into observations; ``"pivoting"`` is left out by default
         (measured: its instants excluded the true parameters in simulated topples, see
         docs/env.md). Leaving data out is sound (the belief stays wider).
@@ -337,7 +338,7 @@ def result_observations(result: BehaviourResult, geom: GeometryBounds, noise: Se
         st.times, st.marker_pos, st.marker_quat, np.asarray(noise.marker_pos) * scale,
         np.asarray(noise.marker_rot) * scale, st.contact_point, st.tip_force, force_cov, foot,
         in_contact=touching, contact_cov=contact_cov, settings=s, label_filter=refuse)
-    return replace(est, observations=[_inflate(o, cfg) for o in est.observations])
+    return replace(est, observations=[model_error_split(o, cfg) for o in est.observations])
 
 
 def _untilted(rot: NDArray[np.float64], labels: list[str | None], tilt: float,
@@ -396,7 +397,7 @@ def _steady(labels: list[str | None], guard: int) -> NDArray[np.bool_]:
     return ~(moving & near)
 
 
-def _inflate(obs: Observation, cfg: ExperimentConfig) -> Observation:
+def model_error_split(obs: Observation, cfg: ExperimentConfig) -> Observation:
     """The observation with the kinematics' error and the floors as model error.
 
     The force's covariance stays the sensor's noise (known). The kinematics fit's covariance
