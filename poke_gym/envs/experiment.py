@@ -55,8 +55,8 @@ class ExperimentConfig:
         edge; its footprint (the outer bound placed with the measured pose, cut at the table)
         is then that edge region, and the flat hulls over it are a superset of the contact.
         With the floors as model error, keeping tilted instants covered the truth in 60 of 60
-        episodes for all 11 parameters and narrowed mass from 0.67 to 0.51 (docs/env.md); 0.02
-        was the default before.
+        episodes for all 11 parameters and narrowed mass from 0.67 to 0.55 on the same 30
+        episodes (docs/env.md); 0.02 was the default before.
     guard : an instant is also dropped when a pivoting or tilted instant lies within this many
         (block-averaged) samples of it: impacts and rocking inside the fit window bias its
         accelerations (default 0: the model-error floors cover them, measured as above; 10
