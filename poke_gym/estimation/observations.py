@@ -132,6 +132,8 @@ def build_observations(
     footprint: Footprint,
     contact_cov: ArrayLike | None = None,
     smooth_force: bool = False,
+    matched_force: bool = False,
+    degree: int = 2,
 ) -> list[Observation]:
     """Observation records at the chosen instants.
 
@@ -149,6 +151,11 @@ def build_observations(
     contact_cov : (3, 3) or (T, 3, 3) covariance of the contact point, m^2 (default 0).
     smooth_force : if True, the force is the window's polynomial fit at the instant (the
         same filter as the pose), with its covariance propagated; otherwise the raw sample.
+    matched_force : if True (takes precedence over ``smooth_force``), the force is averaged
+        with the weights through which the fitted acceleration averages the true one
+        (:func:`matched_weights`), so force and acceleration describe the same interval of
+        time; its covariance is propagated.
+    degree : the kinematics fit's polynomial degree (for ``matched_force``).
 
     Returns
     -------
@@ -177,7 +184,9 @@ def build_observations(
         if lab not in MOTION_CASES:
             raise ValueError(f"build_observations: instant {i} has no usable label ({lab!r})")
         force, fcov = f[i], fc[i]
-        if smooth_force:
+        if matched_force:
+            force, fcov = _matched_force(kin, int(i), f, fc, degree)
+        elif smooth_force:
             force, fcov = _smoothed_force(kin, int(i), f, fc)
         fp = footprint(int(i)) if callable(footprint) else footprint
         out.append(Observation(
@@ -199,4 +208,54 @@ def _smoothed_force(
     h0 = filt[i - lo, 0]
     force = h0 @ f[lo:hi]
     cov = np.einsum("w,wij->ij", h0**2, fc[lo:hi])
+    return force, 0.5 * (cov + cov.T)
+
+
+def matched_weights(times: ArrayLike, second: ArrayLike, centre: float) -> NDArray[np.float64]:
+    """Weights w (sum 1, >= 0) with ``sum_i second_i x(t_i) = sum_j w_j x''(t_j)`` for smooth x.
+
+    A linear second-derivative filter ``second`` (it annihilates constants and lines about
+    ``centre`` and maps a parabola to its curvature) estimates the integral of the true
+    second derivative against its Peano kernel ``K(s) = sum_i second_i (t_i - s)_+`` (for
+    ``s >= centre``; mirrored below), a non-negative bell of unit integral for a local
+    quadratic fit. The weights are that kernel at the samples, times the trapezoid rule's
+    spacing, renormalised (negative values, possible for an unusual filter, are clipped:
+    the weights stay a convex combination).
+
+    Parameters
+    ----------
+    times : (W,) the window's strictly increasing sample times, s.
+    second : (W,) the filter's second-derivative row, per s^2.
+    centre : the instant's time, s.
+
+    Returns
+    -------
+    (W,) weights.
+    """
+    t = np.asarray(times, dtype=np.float64)
+    c = np.asarray(second, dtype=np.float64)
+    d = t[None, :] - t[:, None]  # d[j, i] = t_i - t_j
+    after = np.where(t[:, None] >= centre, np.clip(d, 0.0, None), np.clip(-d, 0.0, None))
+    k = np.clip((after * c[None, :]).sum(axis=1), 0.0, None)
+    gaps = np.diff(t)
+    span = np.concatenate([[0.0], gaps]) + np.concatenate([gaps, [0.0]])
+    w = k * 0.5 * span
+    total = w.sum()
+    if not total > 0:
+        raise ValueError("matched_weights: the filter's kernel has no positive mass")
+    return w / total
+
+
+def _matched_force(
+    kin: Kinematics, i: int, f: NDArray[np.float64], fc: NDArray[np.float64], degree: int
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """The force averaged like the acceleration at instant i, and its covariance."""
+    lo, hi = kin.window[i]
+    times = kin.times[lo:hi]
+    w = hi - lo
+    # the same local fit as the kinematics' (window [lo, hi), evaluated at instant i)
+    _, filt = fit_filters(times, (w - 1) // 2, degree)
+    weights = matched_weights(times, filt[i - lo, 2], float(kin.times[i]))
+    force = weights @ f[lo:hi]
+    cov = np.einsum("w,wij->ij", weights ** 2, fc[lo:hi])
     return force, 0.5 * (cov + cov.T)

@@ -35,6 +35,9 @@ class EstimationSettings:
     per_case : cap per motion case (None: no cap).
     min_separation : s, between chosen instants.
     smooth_force : fit the force over the window as well.
+    matched_force : average the force with the acceleration fit's own weights (see
+        :func:`poke_gym.estimation.observations.matched_weights`); takes precedence over
+        ``smooth_force``.
     """
 
     half_window: int = 5
@@ -47,6 +50,7 @@ class EstimationSettings:
     per_case: int | None = None
     min_separation: float = 0.0
     smooth_force: bool = False
+    matched_force: bool = False
 
 
 @dataclass(frozen=True)
@@ -112,5 +116,6 @@ def experiment_observations(
     idx = select_instants(kin, labels, forces, force_cov, in_contact, s.max_instants,
                           s.per_case, s.min_separation)
     obs = build_observations(kin, idx, labels, contact_points, forces, force_cov, footprint,
-                             contact_cov, s.smooth_force)
+                             contact_cov, s.smooth_force, s.matched_force,
+                             s.degree)
     return ExperimentEstimate(kinematics=kin, labels=labels, indices=idx, observations=obs)
