@@ -247,3 +247,23 @@ def test_steady_drops_moving_instants_at_a_start_or_stop_only():
     assert _steady(labels, 0).all()
     assert _steady([n, n, t, t, t], 1).all()  # refusals at the start touch no rest
     assert _steady([t, t, s], 1).tolist() == [True, False, True]
+
+
+def test_contact_steady_drops_moving_instants_near_a_contact_change_only():
+    """Brute force over small streams: a moving instant is kept exactly when every sample
+    within ``guard`` of it is touching; resting and refused instants are always kept."""
+    from poke_gym.envs.experiment import _contact_steady
+
+    cases = ("stationary", "translating", "rotating", None)
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        n = int(rng.integers(1, 12))
+        labels = [cases[i] for i in rng.integers(0, 4, n)]
+        touching = rng.random(n) < 0.7
+        for guard in (0, 1, 3):
+            keep = _contact_steady(labels, touching, guard)
+            for i, lab in enumerate(labels):
+                window = touching[max(i - guard, 0):i + guard + 1]
+                moving = lab in ("translating", "rotating")
+                assert keep[i] == (not moving or guard == 0 or bool(window.all()))
+    assert _contact_steady(["translating"] * 3, np.ones(3, dtype=bool), 5).all()

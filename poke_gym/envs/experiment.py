@@ -35,7 +35,12 @@ class ExperimentConfig:
     Attributes
     ----------
     estimation : settings of the estimation chain (twist fits, labels, instants), applied
-        to the block-averaged streams.
+        to the block-averaged streams. ``matched_force`` is on: each instant's force is the
+        average of the block forces with the weights through which the fitted acceleration
+        averages the true one (the fit window is +-100 ms, the contacts chatter at ~45 Hz
+        and the accelerating slides change the force within a window; with the sample's force
+        they excluded the true mass and mu in 1 of 15 episodes, single instants by 2 delta-l
+        up to 41; with the matched force in none, docs/env.md).
     block : simulation samples averaged into one (5 x 2 ms: a 100 Hz stream).
     accel_floor, alpha_floor, force_floor : model-error standard deviations of the linear
         (m/s^2) and angular (rad/s^2) acceleration and of the tip force (N) of each
@@ -65,13 +70,16 @@ class ExperimentConfig:
         of refused instants touching one, lies within this many (block-averaged) samples of
         it: the object starts or stops inside the fit window, and the fit smooths that
         acceleration step (see ``_steady``). Keep it at least ``estimation.half_window`` (the
-        fit's half-width, 10 by default). 0 keeps them.
+        fit's half-width, 10 by default). 0 keeps them. The same guard drops a moving instant
+        with a sample out of tip contact within it (``_contact_steady``: a slide's end, where
+        the object slides on alone; those instants excluded the truth by 2 delta-l up to 69).
     free_space : also cut the outer bound with the tip's free space (sound, ~1-2 s a call).
     workspace : (lo, hi) box around the marker known to contain the object, marker frame, m.
     """
 
     estimation: EstimationSettings = field(default_factory=lambda: EstimationSettings(
-        half_window=10, degree=2, rotation_noise_frame="body", max_instants=4))
+        half_window=10, degree=2, rotation_noise_frame="body", max_instants=4,
+        matched_force=True))
     block: int = 5
     accel_floor: float = 0.1
     alpha_floor: float = 1.0
@@ -330,7 +338,8 @@ def result_observations(result: BehaviourResult, geom: GeometryBounds, noise: Se
     tilt = cfg.tilt_max + cfg.sigma_margin * float(np.max(noise.marker_rot)) * scale
 
     def refuse(raw: list[str | None]) -> list[str | None]:
-        keep = _untilted(rot, raw, tilt, cfg.guard) & _steady(raw, cfg.transition_guard)
+        keep = (_untilted(rot, raw, tilt, cfg.guard) & _steady(raw, cfg.transition_guard)
+                & _contact_steady(raw, touching, cfg.transition_guard))
         return [lab if lab in cfg.motions and ok else None
                 for lab, ok in zip(raw, keep, strict=True)]
 
@@ -392,6 +401,30 @@ def _steady(labels: list[str | None], guard: int) -> NDArray[np.bool_]:
         else:
             i += 1
     c = np.concatenate([[0], np.cumsum(rest)])
+    k = np.arange(n)
+    near = c[np.minimum(k + guard + 1, n)] - c[np.maximum(k - guard, 0)] > 0
+    return ~(moving & near)
+
+
+def _contact_steady(labels: list[str | None], touching: NDArray[np.bool_], guard: int
+                    ) -> NDArray[np.bool_]:
+    """(T,) False for a moving instant with a loss or start of tip contact within ``guard``
+    samples. The fit window smooths the acceleration across it while the force at the
+    instant is the one sample's: when a push stops and the object slides on alone, the fit's
+    acceleration mixes the push with the free slide.
+
+    Parameters
+    ----------
+    labels : T motion labels (None: refused).
+    touching : (T,) whether the tip touches at each sample.
+    guard : half-width, samples (0: keep every instant).
+    """
+    n = len(labels)
+    moving = np.array([lab in ("translating", "rotating") for lab in labels], dtype=bool)
+    if guard <= 0 or not np.any(moving):
+        return np.ones(n, dtype=bool)
+    free = ~np.asarray(touching, dtype=bool)
+    c = np.concatenate([[0], np.cumsum(free)])
     k = np.arange(n)
     near = c[np.minimum(k + guard + 1, n)] - c[np.maximum(k - guard, 0)] > 0
     return ~(moving & near)
