@@ -9,9 +9,9 @@ behaviour, the planner simulates only the push part of the behaviour (DESIGN.md 
    scene (:func:`poke_gym.sim.behaviours.plan_ray`); the first contact along it is found by
    ray casting the tip's cross-section (``mujoco.mj_ray``), and the tip is placed just before
    it, at rest;
-2. the push is an open-loop command moving at the behaviour's push speed over a fraction of
-   its push distance (the actuators' force limit plays the role of the real behaviour's
-   leash);
+2. the push is an open-loop command following the first part of the behaviour's push
+   profile (:func:`poke_gym.sim.behaviours.push_steps`: a slide speeds up after its steady
+   part; the actuators' force limit plays the role of the real behaviour's leash);
 3. every (behaviour, particle) pair is rolled out in one batched ``mujoco.rollout`` call over
    per-particle models (:func:`poke_gym.sim.rollout.particle_models`);
 4. at a few instants of the push the simulated states give a noise-free observation
@@ -66,7 +66,7 @@ from poke_gym.envs.experiment import (
     result_observations,
 )
 from poke_gym.mechanics.wrench import validate_footprint
-from poke_gym.sim.behaviours import Behaviour, plan_ray
+from poke_gym.sim.behaviours import Behaviour, plan_ray, push_steps
 from poke_gym.sim.camera import DepthImage, cast, ray_directions
 from poke_gym.sim.rollout import STATE_SPEC, particle_models, set_params, state_offset
 from poke_gym.sim.sensors import tip_contact
@@ -104,8 +104,9 @@ class PredictionConfig:
         of the simulated push).
     max_observations : predicted observations kept per push (at most the env's
         ``max_instants``).
-    push_fraction : the part of the behaviour's push distance simulated, in (0, 1] (a
-        shorter horizon: the observations come from the first part of the push).
+    push_fraction : the part of the behaviour's push profile (its timesteps) simulated, in
+        (0, 1] (a shorter horizon: the observations come from the first part of the push;
+        0.8 of a slide reaches 0.22 s into its acceleration).
     max_particles : belief particles scored in the hypothetical update: the likelihood
         region (with room, see :func:`scored_subset`), thinned evenly in likelihood order.
     half_window : half width of the averaging window around each instant, steps.
@@ -126,7 +127,7 @@ class PredictionConfig:
     n_representatives: int = 5
     n_instants: int = 5
     max_observations: int = 2
-    push_fraction: float = 0.6
+    push_fraction: float = 0.8
     max_particles: int = 128
     half_window: int = 25
     behaviours: tuple[int, ...] | None = None
@@ -537,8 +538,9 @@ def plan_push(world: Any, b: Behaviour, d: mujoco.MjData, view: DepthImage,
     """The start state and (T, 3) open-loop tip commands of behaviour ``b``'s push, or None.
 
     The tip starts ``gap`` m before the contact, at rest, and is commanded along the ray at
-    the push speed over ``gap + fraction * push distance``. None for probes and for rays
-    that miss the object.
+    the push speed over ``gap``, then by the first ``fraction`` of the behaviour's push
+    profile (:func:`poke_gym.sim.behaviours.push_steps`; open loop, no leash). None for
+    probes and for rays that miss the object.
     """
     if b.kind not in ("slide", "topple"):
         return None
@@ -549,11 +551,11 @@ def plan_push(world: Any, b: Behaviour, d: mujoco.MjData, view: DepthImage,
         return None
     dt = world.model.opt.timestep
     tip0 = ray.start + ray.direction * max(s - gap, 0.0)
-    dist = gap + fraction * (motion.push_distance if b.kind == "slide"
-                             else motion.topple_distance)
-    n = int(np.ceil(dist / (motion.push_speed * dt)))
-    k = np.arange(1, n + 1)[:, None]
-    controls = tip0 + ray.direction * motion.push_speed * dt * k
+    n_gap = int(np.ceil(gap / (motion.push_speed * dt)))
+    push = push_steps(b.kind, motion, dt)
+    steps = np.concatenate([np.full(n_gap, motion.push_speed * dt),
+                            push[:int(np.ceil(fraction * len(push)))]])
+    controls = tip0 + ray.direction * np.cumsum(steps)[:, None]
     qpos = d.qpos.copy()
     qvel = d.qvel.copy()
     qpos[world.index.tip_qpos] = tip0
@@ -564,7 +566,7 @@ def plan_push(world: Any, b: Behaviour, d: mujoco.MjData, view: DepthImage,
     ov = state_offset(world.model, mujoco.mjtState.mjSTATE_QVEL)
     state[oq:oq + world.model.nq] = qpos
     state[ov:ov + world.model.nv] = qvel
-    return _Push(b.index, state, controls, int(np.ceil(gap / (motion.push_speed * dt))))
+    return _Push(b.index, state, controls, n_gap)
 
 
 # ------------------------------------------------------------------ observations

@@ -50,10 +50,20 @@ def test_slide_push_feels_coulomb_friction():
     assert sliding.sum() > 100
     f = r.true_tip_force[sliding]
     normal = mass * GRAVITY - f[:, 2]  # the table carries weight minus the tip's lift
-    ratio = np.linalg.norm(f[:, :2], axis=1).mean() / (mu * normal).mean()
+    # Newton along the table: the tip's push minus the object's m a is the table's friction
+    friction = f[:, :2] - mass * r.true_acceleration[sliding, :2]
+    ratio = np.linalg.norm(friction, axis=1).mean() / (mu * normal).mean()
     assert ratio == pytest.approx(1.0, abs=0.05)
-    moved = r.true_marker_pos[-1, :2] - r.true_marker_pos[0, :2]
+    # the slide speeds up after its steady part: the inertial share of the push is m a
     u = np.array([np.cos(r.behaviour.direction), np.sin(r.behaviour.direction)])
+    speed = np.linalg.norm(r.true_velocity[r.contact, :2], axis=1)
+    assert speed.max() > 0.8 * world.motion.slide_top_speed
+    fast = sliding & (np.linalg.norm(r.true_velocity[:, :2], axis=1) > 0.15)
+    accel = (r.true_acceleration[fast, :2] @ u).mean()
+    assert accel > 0.5 * world.motion.slide_accel
+    push = (r.true_tip_force[fast, :2] @ u).mean()
+    assert push - mu * mass * GRAVITY == pytest.approx(mass * accel, rel=0.3)
+    moved = r.true_marker_pos[-1, :2] - r.true_marker_pos[0, :2]
     assert moved @ u > 0.02  # pushed along the ray
 
 
@@ -189,3 +199,25 @@ def test_slides_touch_low_topples_high_and_the_tip_clears_the_table():
     first = r.contact_points[:10, 2]  # before the box tips
     want = np.clip(TOPPLE_HEIGHT * top, floor, top - TOP_MARGIN)
     assert np.abs(first - want).max() < 2e-3
+
+
+def test_push_steps_profile_and_motion_validation():
+    """The slide's commanded speed: push_speed for the steady time, then a ramp of slope
+    slide_accel to the top speed; topples and slide_accel = 0 keep the constant push."""
+    from poke_gym.sim.behaviours import Motion, push_steps
+
+    m, dt = Motion(), 0.002
+    speed = push_steps("slide", m, dt) / dt
+    steady = int(np.ceil(m.slide_steady_time / dt))
+    np.testing.assert_allclose(speed[:steady], m.push_speed)
+    np.testing.assert_allclose(np.diff(speed[steady:]) / dt, m.slide_accel, rtol=1e-9)
+    assert speed[-1] == pytest.approx(m.slide_top_speed, abs=m.slide_accel * dt)
+    topple = push_steps("topple", m, dt)
+    assert topple.sum() == pytest.approx(m.topple_distance, abs=m.push_speed * dt)
+    np.testing.assert_allclose(topple, m.push_speed * dt)
+    flat = push_steps("slide", Motion(slide_accel=0.0), dt)
+    assert flat.sum() == pytest.approx(m.push_distance, abs=m.push_speed * dt)
+    for bad in ({"push_speed": 0.0}, {"slide_accel": -1.0}, {"settle_time": float("nan")},
+                {"slide_top_speed": 0.01}):
+        with pytest.raises(ValueError, match="Motion." + next(iter(bad))):
+            Motion(**bad)

@@ -15,9 +15,17 @@ direction) and a contact height (a fraction of the object's seen height). Kinds:
 - ``probe_top``: descend from above onto the object until contact, retreat.
 
 Each execution moves above the start point, descends, approaches along the ray until the tip
-force exceeds ``detect_force`` (contact detected), pushes ``push_distance`` further with the
-target leashed so the actuator force stays within ``f_max``, retreats and lets the object
+force exceeds ``detect_force`` (contact detected), pushes on with the target leashed so the
+actuator force stays within ``f_max`` (:func:`push_steps`), retreats and lets the object
 settle. A probe that never touches simply retreats.
+
+A slide pushes at ``push_speed`` for ``slide_steady_time``, then speeds up at
+``slide_accel`` until ``slide_top_speed`` and stops: the steady part measures the friction
+force (``mu m g``), the accelerating part adds ``m a`` to it, which separates the mass from
+mu (with constant-speed slides only their product was identified: median final width of mass
+0.54 and mu 0.75 of the prior's over 15 random episodes, against 0.28 and 0.29 with the
+accelerating slides; docs/env.md). ``slide_accel = 0`` gives the constant-speed slide of
+``push_distance``. Topples push ``topple_distance`` at ``push_speed``.
 """
 
 from __future__ import annotations
@@ -116,6 +124,49 @@ class Motion:
     hold_time: float = 0.2
     settle_time: float = 0.4
     lift: float = 0.06
+    slide_accel: float = 1.0
+    slide_steady_time: float = 0.3
+    slide_top_speed: float = 0.4
+
+    def __post_init__(self) -> None:
+        for name in ("travel_speed", "approach_speed", "push_speed", "retreat_speed",
+                     "push_distance", "topple_distance", "detect_force"):
+            val = getattr(self, name)
+            if not (np.isfinite(val) and val > 0):
+                raise ValueError(f"Motion.{name}: must be positive and finite, got {val}")
+        for name in ("clearance", "hold_time", "settle_time", "lift", "slide_accel",
+                     "slide_steady_time"):
+            val = getattr(self, name)
+            if not (np.isfinite(val) and val >= 0):
+                raise ValueError(f"Motion.{name}: must be non-negative and finite, got {val}")
+        if self.slide_accel > 0 and not self.slide_top_speed > self.push_speed:
+            raise ValueError(f"Motion.slide_top_speed: must exceed push_speed "
+                             f"({self.push_speed}), got {self.slide_top_speed}")
+
+
+def push_steps(kind: str, motion: Motion, dt: float) -> NDArray[np.float64]:
+    """(n,) the push's commanded advance along the ray per timestep, m.
+
+    Topples (and slides with ``slide_accel = 0``): constant ``push_speed`` over
+    ``topple_distance`` (``push_distance``). Slides: ``push_speed`` for ``slide_steady_time``,
+    then ``slide_accel`` up to ``slide_top_speed``.
+
+    Parameters
+    ----------
+    kind : "slide" or "topple".
+    motion : speeds and distances.
+    dt : timestep, s.
+    """
+    if kind == "slide" and motion.slide_accel > 0:
+        steady = int(np.ceil(motion.slide_steady_time / dt))
+        ramp = int(np.ceil((motion.slide_top_speed - motion.push_speed)
+                           / (motion.slide_accel * dt)))
+        speed = np.concatenate([np.full(steady, motion.push_speed),
+                                motion.push_speed + motion.slide_accel * dt
+                                * np.arange(1, ramp + 1)])
+        return speed * dt
+    dist = motion.push_distance if kind == "slide" else motion.topple_distance
+    return np.full(int(np.ceil(dist / (motion.push_speed * dt))), motion.push_speed * dt)
 
 
 @dataclass(frozen=True)
@@ -199,13 +250,12 @@ def _approach(rec: Recorder, ray: Ray, speed: float, dt: float, detect: float
     return None
 
 
-def _push(rec: Recorder, ray: Ray, distance: float, speed: float, dt: float, lead: float
-          ) -> None:
-    """Push on along the ray by ``distance``, never commanding more than ``lead`` ahead."""
-    n = int(np.ceil(distance / (speed * dt)))
+def _push(rec: Recorder, ray: Ray, steps: NDArray[np.float64], lead: float) -> None:
+    """Push on along the ray by ``steps`` (m per timestep), never commanding more than
+    ``lead`` ahead."""
     target = rec.tip()
-    for _ in range(n):
-        target = target + ray.direction * speed * dt
+    for step in steps:
+        target = target + ray.direction * step
         ahead = float((target - rec.tip()) @ ray.direction)
         if ahead > lead:
             target = target - ray.direction * (ahead - lead)
@@ -238,8 +288,7 @@ def execute(rec: Recorder, b: Behaviour, ray: Ray, motion: Motion, dt: float, le
     hit = _approach(rec, ray, motion.approach_speed, dt, motion.detect_force)
     if hit is not None:
         if b.kind in ("slide", "topple"):
-            dist = motion.push_distance if b.kind == "slide" else motion.topple_distance
-            _push(rec, ray, dist, motion.push_speed, dt, lead)
+            _push(rec, ray, push_steps(b.kind, motion, dt), lead)
         else:
             for _ in range(int(motion.hold_time / dt)):
                 rec.step(hit)
