@@ -267,3 +267,27 @@ def test_contact_steady_drops_moving_instants_near_a_contact_change_only():
                 moving = lab in ("translating", "rotating")
                 assert keep[i] == (not moving or guard == 0 or bool(window.all()))
     assert _contact_steady(["translating"] * 3, np.ones(3, dtype=bool), 5).all()
+
+
+def test_unrocked_sees_tilt_changes_not_turns():
+    """Rotations Rz(yaw_j) Rx(tilt_j) R0 with a fast turn: a moving instant is dropped
+    exactly when some |tilt_j - tilt_i| in its window exceeds the tolerance (analytic), for
+    any fixed marker mounting R0; resting instants are kept."""
+    from scipy.spatial.transform import Rotation
+
+    from poke_gym.envs.experiment import _unrocked
+
+    rng = np.random.default_rng(11)
+    n, h, tol = 40, 3, 0.01
+    for trial in range(20):
+        r0 = Rotation.random(random_state=trial)
+        yaw = np.cumsum(rng.uniform(0.0, 0.2, n))  # up to 8 rad of turning
+        tilt = np.where(rng.random(n) < 0.15, rng.uniform(0.0, 0.03, n), 0.0)
+        rot = (Rotation.from_euler("z", yaw[:, None]) * Rotation.from_euler("x", tilt[:, None])
+               * r0).as_matrix()
+        labels = ["rotating" if k % 3 else "stationary" for k in range(n)]
+        keep = _unrocked(rot, labels, h, tol)
+        for i in range(n):
+            w = tilt[max(i - h, 0):i + h + 1]
+            expected = labels[i] == "stationary" or bool(np.abs(w - tilt[i]).max() <= tol)
+            assert keep[i] == expected, (trial, i)

@@ -73,6 +73,10 @@ class ExperimentConfig:
         fit's half-width, 10 by default). 0 keeps them. The same guard drops a moving instant
         with a sample out of tip contact within it (``_contact_steady``: a slide's end, where
         the object slides on alone; those instants excluded the truth by 2 delta-l up to 69).
+    rock_max : a moving instant is dropped when the object's tilt changes by more than this
+        (rad, plus ``sigma_margin`` times the noise of a difference of two averaged tracker
+        rotations) within its fit window (``_unrocked``: rocking or stick-slip the fit
+        smooths away).
     free_space : also cut the outer bound with the tip's free space (sound, ~1-2 s a call).
     workspace : (lo, hi) box around the marker known to contain the object, marker frame, m.
     """
@@ -93,6 +97,7 @@ class ExperimentConfig:
     tilt_max: float = float(np.pi)
     guard: int = 0
     transition_guard: int = 10
+    rock_max: float = 0.01
     free_space: bool = False
     motions: tuple[str, ...] = ("stationary", "translating", "rotating")
     workspace: tuple[tuple[float, float, float], tuple[float, float, float]] = (
@@ -102,6 +107,9 @@ class ExperimentConfig:
         if not (np.isfinite(self.tilt_max) and self.tilt_max > 0):
             raise ValueError(f"ExperimentConfig.tilt_max must be finite and > 0, got "
                              f"{self.tilt_max}")
+        if not (np.isfinite(self.rock_max) and self.rock_max > 0):
+            raise ValueError(f"ExperimentConfig.rock_max must be finite and > 0, got "
+                             f"{self.rock_max}")
         for key in ("guard", "transition_guard"):
             val = getattr(self, key)
             if int(val) != val or val < 0:
@@ -336,10 +344,13 @@ def result_observations(result: BehaviourResult, geom: GeometryBounds, noise: Se
     rot = quat_to_mats(st.marker_quat)  # (the same bits as row by row)
     foot = _footprints(geom, st.marker_pos, rot, z_tol=err + 1e-3, pad=err)
     tilt = cfg.tilt_max + cfg.sigma_margin * float(np.max(noise.marker_rot)) * scale
+    # two noisy directions differ by sqrt(2) x the per-axis noise; sigma_margin of it
+    rock = cfg.rock_max + cfg.sigma_margin * np.sqrt(2.0) * float(np.max(noise.marker_rot)) * scale
 
     def refuse(raw: list[str | None]) -> list[str | None]:
         keep = (_untilted(rot, raw, tilt, cfg.guard) & _steady(raw, cfg.transition_guard)
-                & _contact_steady(raw, touching, cfg.transition_guard))
+                & _contact_steady(raw, touching, cfg.transition_guard)
+                & _unrocked(rot, raw, s.half_window, rock))
         return [lab if lab in cfg.motions and ok else None
                 for lab, ok in zip(raw, keep, strict=True)]
 
@@ -369,6 +380,38 @@ def _untilted(rot: NDArray[np.float64], labels: list[str | None], tilt: float,
         i = np.arange(len(bad))
         bad = c[np.minimum(i + guard + 1, len(bad))] - c[np.maximum(i - guard, 0)] > 0
     return ~bad
+
+
+def _unrocked(rot: NDArray[np.float64], labels: list[str | None], half_window: int,
+              tol: float) -> NDArray[np.bool_]:
+    """(T,) False for a moving instant whose fit window holds a tilt change above ``tol``.
+
+    The world's vertical seen in the body frame (``rot[:, 2, :]``, unchanged by a turn about
+    the vertical) is compared between the instant and every sample of its fit window. A
+    rocking object (stick-slip at the force limit, an edge lifting and landing) moves its
+    contact points back and forth faster than the fit resolves: the smoothed twist then
+    says "sliding" while the friction at the table does not follow it (measured: a heavy
+    box at the 15 N limit rocked by 1.6 degrees within one window; that instant excluded
+    the true mass and mu by 2 delta-l = 61).
+
+    Parameters
+    ----------
+    rot : (T, 3, 3) measured world-from-marker rotations.
+    labels : T motion labels (None: refused).
+    half_window : the fit's half-width, samples.
+    tol : largest tilt change, rad.
+    """
+    n = len(labels)
+    moving = np.array([lab in ("translating", "rotating") for lab in labels], dtype=bool)
+    if half_window <= 0 or not np.any(moving):
+        return np.ones(n, dtype=bool)
+    up = rot[:, 2, :]
+    keep = np.ones(n, dtype=bool)
+    for i in np.flatnonzero(moving):
+        lo, hi = max(i - half_window, 0), min(i + half_window + 1, n)
+        cos = np.clip(up[lo:hi] @ up[i], -1.0, 1.0)
+        keep[i] = float(np.arccos(cos.min())) <= tol
+    return keep
 
 
 def _steady(labels: list[str | None], guard: int) -> NDArray[np.bool_]:
