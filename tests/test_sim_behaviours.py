@@ -153,7 +153,11 @@ def test_drifted_object_is_recentred():
     r = world.run_behaviour(0)
     assert r.recentred
     assert np.linalg.norm(r.true_marker_pos[0, :2]) < 1e-9
-    assert not world.run_behaviour(42).recentred
+    # within the radius the object stays where it is (a slide may carry it past the radius)
+    world.data.qpos[a:a + 2] = [0.05, -0.02]
+    r = world.run_behaviour(42)
+    assert not r.recentred
+    np.testing.assert_allclose(r.true_marker_pos[0, :2], [0.05, -0.02], atol=1e-6)
 
 
 def test_bad_index_is_rejected():

@@ -22,10 +22,13 @@ settle. A probe that never touches simply retreats.
 A slide pushes at ``push_speed`` for ``slide_steady_time``, then speeds up at
 ``slide_accel`` until ``slide_top_speed`` and stops: the steady part measures the friction
 force (``mu m g``), the accelerating part adds ``m a`` to it, which separates the mass from
-mu (with constant-speed slides only their product was identified: median final width of mass
-0.54 and mu 0.75 of the prior's over 15 random episodes, against 0.28 and 0.29 with the
-accelerating slides; docs/env.md). ``slide_accel = 0`` gives the constant-speed slide of
-``push_distance``. Topples push ``topple_distance`` at ``push_speed``.
+mu. Measured (``benchmarks.env_coverage``, 30 random episodes of 20 random experiments, 128
+particles, seeds 0-29): median final width ratio of mass / mu 0.54 / 0.75 with constant-speed
+slides (only ``m mu`` identified), 0.24 / 0.51 at 1 m/s^2 to 0.4 m/s, 0.26 / 0.37 at the
+default 2 m/s^2 to 0.6 m/s (seeds 30-59: 0.08 / 0.24); the truth inside the final intervals
+in every episode for both (com_x 29 of 30 on seeds 0-29); docs/env.md. ``slide_accel = 0``
+gives the constant-speed slide of ``push_distance``. Topples push ``topple_distance`` at
+``push_speed``.
 """
 
 from __future__ import annotations
@@ -124,9 +127,9 @@ class Motion:
     hold_time: float = 0.2
     settle_time: float = 0.4
     lift: float = 0.06
-    slide_accel: float = 1.0
+    slide_accel: float = 2.0
     slide_steady_time: float = 0.3
-    slide_top_speed: float = 0.4
+    slide_top_speed: float = 0.6
 
     def __post_init__(self) -> None:
         for name in ("travel_speed", "approach_speed", "push_speed", "retreat_speed",
