@@ -794,3 +794,44 @@ def test_weak_parameters_get_the_larger_floor_and_old_pickles_load():
         del obs.__dict__[key]
     again = check_observation(pickle.loads(pickle.dumps(obs)))
     assert not np.any(again.force_model_cov) and not np.any(again.kinematics_model_cov)
+
+
+def test_update_many_targets_the_same_belief_and_is_transactional():
+    """Batches of 3 (one tempering each): each particle's l_k is its own history's sum
+    (fresh pass), the truth is inside the intervals as with single updates, and a bad
+    observation anywhere in a batch leaves the belief exactly as it was."""
+    box, obs, f = _run(40, 256, 9)
+    truth = box.truth()
+    for k in range(0, 9, 3):
+        evs = f.update_many(obs[k:k + 3])
+        assert len(evs) == 3 and [e.index for e in evs] == [k, k + 1, k + 2]
+    assert len(f.history) == 9
+    z = f.coordinates
+    fresh = np.zeros(f.n_particles)
+    for t, o in enumerate(f.history):
+        fresh += compute_evidence(o, z, t, f.options["jitter"], f._length).log_lik_max
+    np.testing.assert_allclose(f.log_lik, fresh, rtol=1e-12, atol=1e-9)
+    iv, wr = f.intervals(), f.width_ratios()
+    for name in ("mass", "mu", "com_x", "com_y"):
+        assert iv[name][0] <= truth[name] <= iv[name][1], (name, iv[name], truth[name])
+        assert wr[name] < 0.5
+    # the one-by-one run on the same data reaches intervals of the same size
+    _, _, g = _run(40, 256, 9)
+    for o in obs:
+        g.update(o)
+    wg = g.width_ratios()
+    for name in ("mass", "mu", "com_x", "com_y"):
+        assert 0.5 < wr[name] / wg[name] < 2.0, (name, wr[name], wg[name])
+    # transactional
+    _, obs2, h = _run(44, 32, 4)
+    h.update_many(obs2[:1])
+    before = (h.coordinates, h.log_lik, h.rng.bit_generator.state, h.intervals())
+    bad = obs2[2]
+    bad.force[0] = np.nan
+    with pytest.raises(ValueError, match="NaN"):
+        h.update_many([obs2[1], bad, obs2[3]])
+    after = (h.coordinates, h.log_lik, h.rng.bit_generator.state, h.intervals())
+    assert np.array_equal(before[0], after[0]) and np.array_equal(before[1], after[1])
+    assert before[2] == after[2] and before[3] == after[3]
+    assert len(h.history) == 1
+    assert h.update_many([]) == [] and len(h.history) == 1
