@@ -65,7 +65,7 @@ def measure(particles: int, steps: int, seed: int
     env_t, bare_t, n = np.zeros(2), np.zeros(2), 0
     captured: list = []
     parts = {"behaviour": np.zeros(2), "filter": np.zeros(2)}
-    run, update = env.world.run_behaviour, env.filter.update_many
+    run, update = env.world.run_behaviour, env.filter.update
 
     def recording(index: int):
         t = _clock()
@@ -81,7 +81,7 @@ def measure(particles: int, steps: int, seed: int
         return out
 
     env.world.run_behaviour = recording
-    env.filter.update_many = timed_update
+    env.filter.update = timed_update
     for a in ACTIONS[1:steps + 1]:
         captured.clear()
         t0 = _clock()

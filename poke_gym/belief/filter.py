@@ -46,7 +46,6 @@ import io
 import json
 import os
 import tempfile
-from collections.abc import Sequence
 from os import PathLike
 from typing import Any
 
@@ -221,50 +220,21 @@ class BoundedParticleFilter:
             On a malformed or non-finite observation, or a non-finite likelihood; the belief
             is then left exactly as it was (RNG state included).
         """
-        return self.update_many([obs])[0]
-
-    def update_many(self, observations: Sequence[Observation]) -> list[Evidence]:
-        """Fold several observations in at once: one tempering from the belief before them
-        to the belief after all of them, with its resampling and Metropolis moves.
-
-        The target is the same as folding them in one by one (the product of their
-        likelihoods); only the path differs: one set of moves instead of one per
-        observation (an experiment's 4 instants cost one maintenance, not four).
-
-        Parameters
-        ----------
-        observations : the observations (an empty sequence changes nothing).
-
-        Returns
-        -------
-        Their evidence, in order, for the particles as they were before maintenance.
-
-        Raises
-        ------
-        ValueError
-            On a malformed or non-finite observation, or a non-finite likelihood; the belief
-            is then left exactly as it was (RNG state included): none of them is folded in.
-        """
-        batch = [check_observation(o) for o in observations]
-        if not batch:
-            return []
+        obs = check_observation(obs)
         snapshot = self._snapshot()
         try:
-            out = []
-            for obs in batch:
-                gen = hull_generators(obs)
-                ev = compute_evidence(obs, self._z, len(self._history), *self._ev_args(),
-                                      generators=gen)
-                self._history.append(obs)
-                self._gens.append(gen)
-                self._per_obs = np.column_stack([self._per_obs, ev.log_lik_max])
-                self._rule.observe(ev)
-                out.append(ev)
+            gen = hull_generators(obs)
+            ev = compute_evidence(obs, self._z, len(self._history), *self._ev_args(),
+                                  generators=gen)
+            self._history.append(obs)
+            self._gens.append(gen)
+            self._per_obs = np.column_stack([self._per_obs, ev.log_lik_max])
+            self._rule.observe(ev)
             if self._rule.maintain:
                 t = len(self._history)
                 w1 = np.full(t, 1.0 / float(self.options["temperature"]))
                 w0 = w1.copy()
-                w0[t - len(batch):] = 0.0
+                w0[-1] = 0.0
                 self._temper(w0, w1)
             self._check_degeneracy()
             if self.degenerate and self.options["auto_recover"] and self._rule.maintain:
@@ -273,7 +243,7 @@ class BoundedParticleFilter:
             self._restore(snapshot)
             raise
         self._interval_cache = {}  # the belief changed
-        return out
+        return ev
 
     def rejuvenate(self) -> None:
         """Recovery: redraw from the prior and temper over the whole stored history.

@@ -67,9 +67,7 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
     ## Action Space
 
     ``Discrete(47)``: the behaviour to run (``poke_gym.sim.behaviour_library``: 18 slides,
-    18 topples, 6 side probes, 5 top probes, planned from the overhead silhouette). A slide
-    pushes low at a steady speed, then speeds up (2 m/s^2 to 0.6 m/s): the steady part
-    measures the friction force, the acceleration the mass.
+    18 topples, 6 side probes, 5 top probes, planned from the overhead silhouette).
 
     ## Observation Space
 
@@ -110,9 +108,7 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
 
     ## Version History
 
-    - v0: initial version. (Within v0, before the first release, 14 December 2026: slides
-      speed up after their steady part, and the glue averages the force with the
-      acceleration fit's kernel; results of earlier trees are not comparable.)
+    - v0: initial version.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
@@ -229,7 +225,8 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
         cfg = self.experiment
         est = result_observations(result, self.geometry, self.noise, cfg)
         obs_list = [] if est is None else est.observations
-        self.filter.update_many(obs_list)  # one maintenance for the experiment's instants
+        for o in obs_list:
+            self.filter.update(o)
         update_geometry(self.geometry, result, self.noise, cfg)
         rest = resting_pose(result, cfg.rest_samples)
         if rest is not None:
