@@ -55,6 +55,7 @@ __all__ = [
     "check_observation",
     "compute_evidence",
     "gaussian_part",
+    "gaussian_parts",
     "hull_generators",
     "jitter_floor",
     "profile_log_lik",
@@ -291,6 +292,52 @@ def gaussian_part(obs: Observation, z: NDArray[np.float64], jitter: float,
                     log_norm=-0.5 * (6 * _LOG_2PI + logdet))
 
 
+def gaussian_parts(observations: list[Observation] | tuple[Observation, ...],
+                   z: NDArray[np.float64], jitter: float, length: float,
+                   inertia: NDArray[np.float64] | None = None) -> list[Gaussian]:
+    """:func:`gaussian_part` of several observations for the same particles, bit for bit.
+
+    What depends on the particles alone (the masses, the body-frame COMs, the inertia
+    matrices and their checks) is prepared once for all the observations; each observation
+    is then one pass of the compiled kernel (the numpy path of :func:`gaussian_part` where
+    the kernel cannot run).
+
+    Parameters
+    ----------
+    observations : the observations.
+    z : (n, 11) particle coordinates.
+    jitter, length : see :func:`jitter_floor`.
+    inertia : (n, 3, 3) ``inertia_matrix(z)`` if already computed (kg m^2, body frame).
+
+    Returns
+    -------
+    One :class:`Gaussian` per observation, in order.
+    """
+    z = np.asarray(z, dtype=np.float64)
+    inertia = inertia_matrix(z) if inertia is None else inertia
+    mass = np.exp(z[:, 0])
+    if not (FUSED_GAUSSIAN and _HAVE_JIT and _gaussian_inputs_ok(mass, z, inertia)):
+        return [gaussian_part(o, z, jitter, length, inertia=inertia) for o in observations]
+    com_b = np.ascontiguousarray(z[:, 1:4])
+    ib = np.ascontiguousarray(inertia, dtype=np.float64)
+    out = []
+    for obs in observations:
+        wrench, cov, com, logdet, ok = _gaussian_batch(
+            mass, com_b, ib,
+            *(np.ascontiguousarray(getattr(obs, name), dtype=np.float64) for name in (
+                "rotation", "position", "omega", "alpha", "acceleration", "force",
+                "contact_point", "force_cov", "kinematics_cov", "contact_cov")),
+            float(GRAVITY), jitter_floor(obs, jitter, length),
+            np.ascontiguousarray(obs.force_model_cov, dtype=np.float64),
+            np.ascontiguousarray(obs.kinematics_model_cov, dtype=np.float64),
+            has_model_error(obs))
+        if not np.all(ok):
+            raise ValueError("compute_evidence: a wrench covariance is not positive definite")
+        out.append(Gaussian(wrench=wrench, cov=cov, com=com,
+                            log_norm=-0.5 * (6 * _LOG_2PI + logdet)))
+    return out
+
+
 FUSED_GAUSSIAN: bool = True
 """Whether :func:`gaussian_part` uses the compiled per-particle kernel (with numba) rather
 than ``implied_table_wrench`` plus ``slogdet``: the same formulas (tested to agree to
@@ -483,8 +530,10 @@ def _fused_cone_d2(
     if cov.shape != (n, 6, 6) or point.shape != (n, 6) or features.shape[1] != 5:
         return None
     if not (np.all(np.isfinite(com)) and np.all(np.isfinite(mus)) and np.all(mus >= 0.0)
-            and np.all(np.isfinite(point)) and np.all(np.isfinite(cov))):
+            and np.all(np.isfinite(point))):
         return None
+    # a NaN or inf anywhere in a covariance reaches a Cholesky pivot, so the whitener
+    # refuses it (status 2): no separate finiteness pass over the (n, 6, 6) array
     wt, status = active_set.whitener_batch(cov, _lik._SYMMETRY_RTOL, _lik._SINGULAR_RTOL)
     if np.any(status != 0):
         return None

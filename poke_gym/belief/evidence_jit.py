@@ -47,45 +47,55 @@ def _rigid_one(m, cb, ib, rot, pos, om, al, acc, force, contact, gravity, wrench
     wrench[5] += (om[0] * o1 - om[1] * o0) - (d[0] * force[1] - d[1] * force[0])
 
 @njit(cache=True, error_model="numpy")
-def _cov_one(m, r, d, iw, fcov, kcov, cx, floor, out, jf, jk, pf, pk):
+def _cov_one(m, r, d, iw, fcov, kcov, cx, floor, out, pf, pk, extras):
     """One particle's wrench covariance into out (6, 6): J_f F J_f^T + J_k K J_k^T with
     J_f = [-I; -skew(d)], J_k = [[m I, -m skew(r)], [0, I_w]], plus cx on the torque
-    block, symmetrised, plus the diagonal floor."""
-    for a in range(3):
-        for b in range(3):
-            jf[a, b] = -1.0 if a == b else 0.0
-            jk[a, b] = m if a == b else 0.0
-            jk[3 + a, b] = 0.0
-            jk[3 + a, 3 + b] = iw[a, b]
-    jf[3, 0], jf[3, 1], jf[3, 2] = 0.0, d[2], -d[1]
-    jf[4, 0], jf[4, 1], jf[4, 2] = -d[2], 0.0, d[0]
-    jf[5, 0], jf[5, 1], jf[5, 2] = d[1], -d[0], 0.0
-    jk[0, 3], jk[0, 4], jk[0, 5] = 0.0, m * r[2], -m * r[1]
-    jk[1, 3], jk[1, 4], jk[1, 5] = -m * r[2], 0.0, m * r[0]
-    jk[2, 3], jk[2, 4], jk[2, 5] = m * r[1], -m * r[0], 0.0
-    for a in range(6):
-        for b in range(3):
-            pf[a, b] = jf[a, 0] * fcov[0, b] + jf[a, 1] * fcov[1, b] + jf[a, 2] * fcov[2, b]
-        for b in range(6):
-            acc6 = 0.0
-            for q in range(6):
-                acc6 += jk[a, q] * kcov[q, b]
-            pk[a, b] = acc6
-    for a in range(6):
-        for b in range(6):
-            acc6 = pf[a, 0] * jf[b, 0] + pf[a, 1] * jf[b, 1] + pf[a, 2] * jf[b, 2]
-            for q in range(6):
-                acc6 += pk[a, q] * jk[b, q]
-            out[a, b] = acc6
-    for a in range(3):
-        for b in range(3):
-            out[3 + a, 3 + b] += cx[a, b]
+    block and the diagonal floor (when ``extras``), symmetrised.
+
+    Each product is summed over the entries of J_f and J_k that are not structurally zero,
+    in increasing index order, written out: the terms left out of the dense sums are
+    products with an exact zero, so every entry equals the dense sum's up to the sign of an
+    entry that is exactly zero (no later step depends on that sign: the Cholesky pivots,
+    hence the log-determinant, and the whitened coordinates are the same numbers).
+    pf (6, 3) and pk (6, 6) are scratch."""
+    d0, d1, d2 = d[0], d[1], d[2]
+    j04, j05 = m * r[2], -m * r[1]  # the entries of J_k's top-right block, -m skew(r)
+    j13, j15 = -m * r[2], m * r[0]
+    j23, j24 = m * r[1], -m * r[0]
+    for b in range(3):  # pf = J_f F
+        pf[0, b] = -1.0 * fcov[0, b]
+        pf[1, b] = -1.0 * fcov[1, b]
+        pf[2, b] = -1.0 * fcov[2, b]
+        pf[3, b] = d2 * fcov[1, b] + -d1 * fcov[2, b]
+        pf[4, b] = -d2 * fcov[0, b] + d0 * fcov[2, b]
+        pf[5, b] = d1 * fcov[0, b] + -d0 * fcov[1, b]
+    for b in range(6):  # pk = J_k K
+        k3, k4, k5 = kcov[3, b], kcov[4, b], kcov[5, b]
+        pk[0, b] = ((0.0 + m * kcov[0, b]) + j04 * k4) + j05 * k5
+        pk[1, b] = ((0.0 + m * kcov[1, b]) + j13 * k3) + j15 * k5
+        pk[2, b] = ((0.0 + m * kcov[2, b]) + j23 * k3) + j24 * k4
+        for a in range(3):
+            pk[3 + a, b] = ((0.0 + iw[a, 0] * k3) + iw[a, 1] * k4) + iw[a, 2] * k5
+    for a in range(6):  # out = pf J_f^T + pk J_k^T
+        f0, f1, f2 = pf[a, 0], pf[a, 1], pf[a, 2]
+        p0, p1, p2, p3, p4, p5 = pk[a, 0], pk[a, 1], pk[a, 2], pk[a, 3], pk[a, 4], pk[a, 5]
+        out[a, 0] = ((f0 * -1.0 + p0 * m) + p4 * j04) + p5 * j05
+        out[a, 1] = ((f1 * -1.0 + p1 * m) + p3 * j13) + p5 * j15
+        out[a, 2] = ((f2 * -1.0 + p2 * m) + p3 * j23) + p4 * j24
+        out[a, 3] = (((f1 * d2 + f2 * -d1) + p3 * iw[0, 0]) + p4 * iw[0, 1]) + p5 * iw[0, 2]
+        out[a, 4] = (((f0 * -d2 + f2 * d0) + p3 * iw[1, 0]) + p4 * iw[1, 1]) + p5 * iw[1, 2]
+        out[a, 5] = (((f0 * d1 + f1 * -d0) + p3 * iw[2, 0]) + p4 * iw[2, 1]) + p5 * iw[2, 2]
+    if extras:
+        for a in range(3):
+            for b in range(3):
+                out[3 + a, 3 + b] += cx[a, b]
     for a in range(6):
         for b in range(a):
             sym = 0.5 * (out[a, b] + out[b, a])
             out[a, b] = sym
             out[b, a] = sym
-        out[a, a] += floor[a]
+        if extras:
+            out[a, a] += floor[a]
 
 @njit(cache=True, error_model="numpy")
 def _chol_logdet(c, low):
@@ -126,18 +136,17 @@ def _gaussian_batch(mass, cb, ib, rot, pos, om, al, acc, force, contact, fcov, k
     sf[0, 1], sf[0, 2], sf[1, 0] = -force[2], force[1], force[2]
     sf[1, 2], sf[2, 0], sf[2, 1] = -force[0], -force[1], force[0]
     cx = sf @ ccov @ sf.T
-    jf, jk = np.zeros((6, 3)), np.zeros((6, 6))
     pf, pk, low = np.empty((6, 3)), np.empty((6, 6)), np.zeros((6, 6))
     r, d, iw, tmp = np.empty(3), np.empty(3), np.empty((3, 3)), np.empty((3, 3))
-    extra, zero3, zero6 = np.empty((6, 6)), np.zeros((3, 3)), np.zeros(6)
+    extra = np.empty((6, 6))
     for k in range(n):
         _rigid_one(mass[k], cb[k], ib[k], rot, pos, om, al, acc, force, contact, gravity,
                    wrench[k], com[k], r, d, iw, tmp)
-        _cov_one(mass[k], r, d, iw, fcov, kcov, cx, floor, cov[k], jf, jk, pf, pk)
+        _cov_one(mass[k], r, d, iw, fcov, kcov, cx, floor, cov[k], pf, pk, True)
         logdet[k] = _chol_logdet(cov[k], low)
         ok[k] = np.isfinite(logdet[k])
         if model:
-            _cov_one(mass[k], r, d, iw, mfcov, mkcov, zero3, zero6, extra, jf, jk, pf, pk)
+            _cov_one(mass[k], r, d, iw, mfcov, mkcov, cx, floor, extra, pf, pk, False)
             for a in range(6):
                 for b in range(6):
                     cov[k, a, b] += extra[a, b]

@@ -58,7 +58,7 @@ from poke_gym.belief.evidence import (
     HullGenerators,
     check_observation,
     compute_evidence,
-    gaussian_part,
+    gaussian_parts,
     hull_generators,
     profile_log_lik,
     profile_log_lik_warm,
@@ -321,7 +321,9 @@ class BoundedParticleFilter:
             if effective_sample_size(self._logw) >= target_ess and beta >= 1.0:
                 break
             idx = systematic_resample(self._logw, self.rng)
+            log_prior = self._log_prior()[idx]
             self._z, self._per_obs = self._z[idx], self._per_obs[idx]
+            self._lp_cache = (self._z, log_prior, self.prior)
             self._active = self._warm_sets()[idx]
             self._logw = np.zeros(n)
             self._rule_select(idx)
@@ -369,6 +371,16 @@ class BoundedParticleFilter:
             act = np.concatenate([act, np.full((n, t - act.shape[1], 6), -1, np.int16)], axis=1)
         return act
 
+    def _log_prior(self) -> NDArray[np.float64]:
+        """(n,) ``prior.log_density`` of the current particles, kept with them (the cache is
+        keyed by the identity of the particle array, which every change replaces, and of the
+        prior)."""
+        cached = getattr(self, "_lp_cache", None)
+        if cached is None or cached[0] is not self._z or cached[2] is not self.prior:
+            cached = (self._z, self.prior.log_density(self._z), self.prior)
+            self._lp_cache = cached
+        return cached[1]
+
     def _move(self, w: NDArray[np.float64]) -> float:
         """One Metropolis sweep targeting ``prior * exp(per_obs @ w)``; returns the rate.
 
@@ -385,13 +397,16 @@ class BoundedParticleFilter:
             return cache["valid"]
 
         def score(zv: NDArray[np.float64], thr: NDArray[np.float64]) -> NDArray[np.float64]:
-            log_prior = self.prior.log_density(zv)
+            # the sweep scores only proposals inside the support (``inside`` said so)
+            log_prior = self.prior.log_density(zv, inside=np.ones(zv.shape[0], dtype=bool))
+            cache["log_prior"] = log_prior
             sets = warm[np.flatnonzero(cache["valid"])]  # the parents' (a new array)
             per, alive = self._score(zv, thr - log_prior, w, order, sets)
             cache["per"], cache["sets"] = per, sets
             return np.where(alive, per @ w + log_prior, -np.inf)
 
-        current = self._per_obs @ w + self.prior.log_density(self._z)
+        old_prior = self._log_prior()
+        current = self._per_obs @ w + old_prior
         z_new, _, accepted, valid = self._kernel.sweep(
             self._z, current, score, inside, self.rng
         )
@@ -408,7 +423,10 @@ class BoundedParticleFilter:
             per_obs = self._per_obs.copy()
             per_obs[accepted] = cache["per"][pos[accepted]]
             self._per_obs = per_obs
+            log_prior = old_prior.copy()
+            log_prior[accepted] = cache["log_prior"][pos[accepted]]
             self._z = z_new
+            self._lp_cache = (z_new, log_prior, self.prior)
             self._rule_refresh(accepted)
         return float(np.mean(accepted))
 
@@ -428,7 +446,7 @@ class BoundedParticleFilter:
         """
         k, n_obs = zv.shape[0], len(self._history)
         inertia = inertia_matrix(zv)
-        gauss = [gaussian_part(o, zv, *self._ev_args(), inertia=inertia) for o in self._history]
+        gauss = gaussian_parts(self._history, zv, *self._ev_args(), inertia=inertia)
         per = np.column_stack([g.log_norm for g in gauss]) if n_obs else np.zeros((k, 0))
         bound = per @ w
         alive = bound > thr
@@ -437,8 +455,9 @@ class BoundedParticleFilter:
             if rows.size == 0:
                 break
             g = gauss[t]
-            sub = Gaussian(wrench=g.wrench[rows], cov=g.cov[rows], com=g.com[rows],
-                           log_norm=g.log_norm[rows])
+            sub = g if rows.size == k else Gaussian(  # (all alive: no copies)
+                wrench=g.wrench[rows], cov=g.cov[rows], com=g.com[rows],
+                log_norm=g.log_norm[rows])
             start = None if sets is None else sets[rows, t]
             loglik, d2, act = profile_log_lik_warm(self._history[t], zv[rows], *self._ev_args(),
                                                    generators=self._gens[t], gaussian=sub,

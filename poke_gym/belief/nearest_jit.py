@@ -741,11 +741,71 @@ def _unit_wrenches_t(pt, c1, c2, c3, u, vt):
 
 
 @njit(cache=True, error_model="numpy")
+def _features_whitened6(pt, c1, c2, c3, u, w, at, an2) -> None:
+    """:func:`_unit_wrenches_t` then :func:`_whiten6` in one pass along the features: each
+    feature's unit-normal wrench (the same expressions) is whitened in registers, never
+    stored (the same bits as the two passes)."""
+    w00, w01, w02, w03, w04, w05 = w[0, 0], w[0, 1], w[0, 2], w[0, 3], w[0, 4], w[0, 5]
+    w11, w12, w13, w14, w15 = w[1, 1], w[1, 2], w[1, 3], w[1, 4], w[1, 5]
+    w22, w23, w24, w25 = w[2, 2], w[2, 3], w[2, 4], w[2, 5]
+    w33, w34, w35 = w[3, 3], w[3, 4], w[3, 5]
+    w44, w45 = w[4, 4], w[4, 5]
+    w55 = w[5, 5]
+    cu = c3 * u
+    for j in range(pt.shape[1]):
+        v0 = u * pt[0, j]
+        v1 = u * pt[1, j]
+        v2 = 1.0
+        v3 = (pt[3, j] - c2) + cu * pt[1, j]
+        v4 = (c1 - pt[2, j]) - cu * pt[0, j]
+        v5 = u * ((pt[4, j] - c1 * pt[1, j]) + c2 * pt[0, j])
+        a0 = 0.0 + v0 * w00
+        a1 = (0.0 + v0 * w01) + v1 * w11
+        a2 = ((0.0 + v0 * w02) + v1 * w12) + v2 * w22
+        a3 = (((0.0 + v0 * w03) + v1 * w13) + v2 * w23) + v3 * w33
+        a4 = ((((0.0 + v0 * w04) + v1 * w14) + v2 * w24) + v3 * w34) + v4 * w44
+        a5 = (((((0.0 + v0 * w05) + v1 * w15) + v2 * w25) + v3 * w35) + v4 * w45) + v5 * w55
+        at[0, j], at[1, j], at[2, j], at[3, j], at[4, j], at[5, j] = a0, a1, a2, a3, a4, a5
+        an2[j] = (((((0.0 + a0 * a0) + a1 * a1) + a2 * a2) + a3 * a3) + a4 * a4) + a5 * a5
+
+
+@njit(cache=True, error_model="numpy")
+def _whiten_features(pt, c1, c2, c3, u, p, w, at, t, an, limit) -> tuple[float, bool]:
+    """``whiten_cone(vt, p, w, at, t, an, limit)`` of the unit-normal wrenches ``vt`` of the
+    features pt (5, m) at COM (c1, c2, c3) and friction u, without forming vt (d = 6):
+    :func:`_features_whitened6`, then whiten_cone's target, scale and overflow test (the same
+    operations, the same bits)."""
+    d, m = 6, pt.shape[1]
+    for c in range(d):
+        acc = 0.0
+        for q in range(c + 1):
+            acc += (0.0 - p[q]) * w[q, c]
+        t[c] = -acc
+    _features_whitened6(pt, c1, c2, c3, u, w, at, an)
+    s2 = 0.0
+    for q in range(d):
+        s2 += t[q] * t[q]
+    for j in range(m):
+        s2 = max(s2, an[j])
+        an[j] = np.sqrt(an[j])
+    if s2 <= limit * limit:  # every coordinate is at most its column's norm
+        return s2, False
+    for c in range(d):
+        if not abs(t[c]) <= limit:
+            return s2, True
+        for j in range(m):
+            if not abs(at[c, j]) <= limit:
+                return s2, True
+    return s2, False
+
+
+@njit(cache=True, error_model="numpy")
 def cone_features_batch(pt, com, mus, p, wt, rtol, atol, lrtol, latol, cap, limit, start,
                         weights):
     """Per case: the unit-normal wrenches of ``wrenches_from_generators`` (same
-    expressions), whitened by ``whiten_cone`` and solved by Lawson-Hanson
-    (``_cone_warm``), as ``cone_batch_raw`` does with materialised vertices.
+    expressions), whitened as ``whiten_cone`` does (``_whiten_features``: formed and whitened
+    in one pass, the same bits as ``_unit_wrenches_t`` then ``whiten_cone``) and solved by
+    Lawson-Hanson (``_cone_warm``), as ``cone_batch_raw`` does with materialised vertices.
 
     pt (5, m) are the generator features transposed (``HullGenerators.features.T``), com
     (n, 3) the particles' COMs, mus (n,) their friction, p (n, 6) the targets and wt (1 or n,
@@ -759,7 +819,6 @@ def cone_features_batch(pt, com, mus, p, wt, rtol, atol, lrtol, latol, cap, limi
     mu = np.zeros((n if weights else 0, m))
     scratch = np.zeros(m)  # the weights of one case when they are not kept
     act = np.full((n, d), -1, dtype=np.int16)
-    vt = np.empty((d, m))
     at = np.empty((d, m))
     t = np.empty(d)
     an = np.zeros(m)
@@ -769,9 +828,9 @@ def cone_features_batch(pt, com, mus, p, wt, rtol, atol, lrtol, latol, cap, limi
     h = np.zeros((d + 2, d + 2))
     r = np.zeros(d)
     for i in range(n):
-        _unit_wrenches_t(pt, com[i, 0], com[i, 1], com[i, 2], mus[i], vt)
         w = wt[i] if wt.shape[0] > 1 else wt[0]
-        s2, over = whiten_cone(vt, p[i], w, at, t, an, limit)
+        s2, over = _whiten_features(pt, com[i, 0], com[i, 1], com[i, 2], mus[i], p[i], w, at,
+                                    t, an, limit)
         if over:
             continue
         row = mu[i] if weights else scratch

@@ -333,7 +333,8 @@ class Prior:
             ok[np.flatnonzero(ok)] = inside
         return ok
 
-    def log_density(self, z: NDArray[np.float64]) -> NDArray[np.float64]:
+    def log_density(self, z: NDArray[np.float64],
+                    inside: NDArray[np.bool_] | None = None) -> NDArray[np.float64]:
         """Unnormalised log prior density in particle coordinates.
 
         Uniform in every coordinate but ``z[4] = log mu``, whose density carries the
@@ -343,13 +344,17 @@ class Prior:
         Parameters
         ----------
         z : (n, 11) particle coordinates.
+        inside : (n,) ``contains(z)`` if already known (it is not computed again).
 
         Returns
         -------
         (n,) float.
         """
         z = _as_z(z)
-        inside = self.contains(z)
+        inside = self.contains(z) if inside is None else np.asarray(inside, dtype=bool)
+        if inside.shape != (z.shape[0],):
+            raise ValueError(f"Prior.log_density: inside must be ({z.shape[0]},), got "
+                             f"{inside.shape}")
         return np.where(inside, z[:, 4], -np.inf)
 
     # -------------------------------------------------------------------------- sampling

@@ -131,8 +131,14 @@ def fit_filters(
     dt = t[idx] - t[:, None]
     scale = np.abs(dt).max(axis=1)
     x = dt / scale[:, None]
-    design = x[:, :, None] ** np.arange(degree + 1)[None, None, :]
-    pinv = np.linalg.pinv(design)  # (T, degree + 1, W)
+    # Instants whose normalised offsets are the same bits (regular sampling) share their fit:
+    # the pseudo-inverse is computed once per distinct row (each matrix of a stacked pinv is
+    # solved on its own, so the rows are those of the full stack) and broadcast back.
+    rows = np.ascontiguousarray(x).view(np.dtype((np.void, x.dtype.itemsize * w))).ravel()
+    _, first, inverse = np.unique(rows, return_index=True, return_inverse=True)
+    xu = x[first]
+    design = xu[:, :, None] ** np.arange(degree + 1)[None, None, :]
+    pinv = np.linalg.pinv(design)[inverse.ravel()]  # (T, degree + 1, W)
     filters = np.stack(
         [pinv[:, 0, :], pinv[:, 1, :] / scale[:, None],
          2.0 * pinv[:, 2, :] / scale[:, None] ** 2], axis=1)
@@ -145,15 +151,16 @@ def _rotation_fit(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Rotation vectors (T, W, 3) about the re-centred references (T, 3, 3)."""
     ref = rot.copy()
+    windows = rot[idx]  # (T, W, 3, 3), the same in every pass
     for _ in range(iterations + 1):
-        r = so3_log(rot[idx] @ np.swapaxes(ref, -1, -2)[:, None])
+        r = so3_log(windows @ np.swapaxes(ref, -1, -2)[:, None])
         if np.linalg.norm(r, axis=-1).max() > _MAX_WINDOW_ANGLE:
             raise ValueError(
                 "estimate_kinematics: the object turns by more than "
                 f"{_MAX_WINDOW_ANGLE} rad within a window: use a smaller half_window")
         c0 = np.einsum("tw,twk->tk", filters[:, 0], r)
         ref = so3_exp(c0) @ ref
-    return so3_log(rot[idx] @ np.swapaxes(ref, -1, -2)[:, None]), ref
+    return so3_log(windows @ np.swapaxes(ref, -1, -2)[:, None]), ref
 
 
 def estimate_kinematics(

@@ -230,24 +230,36 @@ def plan_ray(b: Behaviour, view: DepthImage, tip_radius: float, motion: Motion) 
 
 def _move(rec: Recorder, goal: NDArray[np.float64], speed: float, dt: float,
           settle_tol: float = 0.002, max_extra: float = 1.0) -> None:
-    """Move the target in a straight line to ``goal`` at ``speed``, then wait until reached."""
+    """Move the target in a straight line to ``goal`` at ``speed``, then wait until reached.
+
+    The line's targets ``start + (goal - start) * k / n`` are formed at once (the same
+    operations per element as one at a time); the wait tests ``|tip - goal|`` as
+    ``np.linalg.norm`` computes it for a vector (the square root of its dot product)."""
     start = rec.data.ctrl.copy()
     dist = float(np.linalg.norm(goal - start))
     n = max(1, int(np.ceil(dist / (speed * dt))))
-    for k in range(1, n + 1):
-        rec.step(start + (goal - start) * k / n)
+    ks = np.arange(1, n + 1, dtype=np.float64)[:, None]
+    for target in start + (goal - start) * ks / n:
+        rec.step(target)
+    from math import sqrt  # (here: the module's imports are not this loop's to change)
+
     for _ in range(int(max_extra / dt)):
-        if np.linalg.norm(rec.tip() - goal) < settle_tol:
+        gap = rec.tip_view - goal
+        if sqrt(gap.dot(gap)) < settle_tol:
             break
         rec.step(goal)
 
 
 def _approach(rec: Recorder, ray: Ray, speed: float, dt: float, detect: float
               ) -> NDArray[np.float64] | None:
-    """Advance along the ray until the force exceeds ``detect``; the contact tip or None."""
+    """Advance along the ray until the force exceeds ``detect``; the contact tip or None.
+
+    The targets ``start + direction * speed * dt * k`` are formed at once (the same operations
+    per element)."""
     n = int(np.ceil(ray.reach / (speed * dt)))
-    for k in range(1, n + 1):
-        force, contact = rec.step(ray.start + ray.direction * speed * dt * k)
+    ks = np.arange(1, n + 1, dtype=np.float64)[:, None]
+    for target in ray.start + (ray.direction * speed * dt) * ks:
+        force, contact = rec.step(target)
         if contact and np.linalg.norm(force) > detect:
             return rec.tip()
     return None
@@ -255,13 +267,18 @@ def _approach(rec: Recorder, ray: Ray, speed: float, dt: float, detect: float
 
 def _push(rec: Recorder, ray: Ray, steps: NDArray[np.float64], lead: float) -> None:
     """Push on along the ray by ``steps`` (m per timestep), never commanding more than
-    ``lead`` ahead."""
+    ``lead`` ahead.
+
+    The advances ``direction * step`` are formed at once (the same products as one at a
+    time); the tip is read through the recorder's live view."""
+    direction = ray.direction
+    advances = direction[None, :] * np.asarray(steps, dtype=np.float64)[:, None]
     target = rec.tip()
-    for step in steps:
-        target = target + ray.direction * step
-        ahead = float((target - rec.tip()) @ ray.direction)
+    for advance in advances:
+        target = target + advance
+        ahead = float((target - rec.tip_view) @ direction)
         if ahead > lead:
-            target = target - ray.direction * (ahead - lead)
+            target = target - direction * (ahead - lead)
         rec.step(target)
 
 
