@@ -106,7 +106,7 @@ class PredictionConfig:
         ``max_instants``).
     push_fraction : the part of the behaviour's push profile (its timesteps) simulated, in
         (0, 1] (a shorter horizon: the observations come from the first part of the push;
-        0.8 of a slide reaches 0.16 s into its acceleration).
+        0.8 of a slide reaches 0.10 s into its acceleration).
     max_particles : belief particles scored in the hypothetical update: the likelihood
         region (with room, see :func:`scored_subset`), thinned evenly in likelihood order.
     half_window : half width of the averaging window around each instant, steps.

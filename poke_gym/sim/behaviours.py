@@ -24,9 +24,13 @@ A slide pushes at ``push_speed`` for ``slide_steady_time``, then speeds up at
 force (``mu m g``), the accelerating part adds ``m a`` to it, which separates the mass from
 mu. Measured (``benchmarks.env_coverage``, 30 random episodes of 20 random experiments, 128
 particles, seeds 0-29): median final width ratio of mass / mu 0.54 / 0.75 with constant-speed
-slides (only ``m mu`` identified), 0.24 / 0.51 at 1 m/s^2 to 0.4 m/s, 0.26 / 0.37 at the
-default 2 m/s^2 to 0.6 m/s (seeds 30-59: 0.08 / 0.24); the truth inside the final intervals
-in every episode for both (com_x 29 of 30 on seeds 0-29); docs/env.md. ``slide_accel = 0``
+slides (only ``m mu`` identified), 0.24 / 0.51 at 1 m/s^2 to 0.4 m/s after 0.3 s, 0.26 / 0.37
+at 2 m/s^2 to 0.6 m/s after 0.3 s, 0.22 / 0.28 with the default 0.6 s steady part (seeds
+30-59: 0.085 / 0.275); the truth inside the final intervals in at least 29 of 30 episodes for
+every parameter; docs/env.md. A steady part long enough for the start of the slide to leave
+the fit window gives an instant with ``a = 0`` beside the accelerating one; with 0.3 s a
+64-particle belief on a box let the mass interval slide past the truth along the ``m mu``
+ridge, with 0.6 s the same episode pins both. ``slide_accel = 0``
 gives the constant-speed slide of ``push_distance``. Topples push ``topple_distance`` at
 ``push_speed``.
 """
@@ -128,7 +132,7 @@ class Motion:
     settle_time: float = 0.4
     lift: float = 0.06
     slide_accel: float = 2.0
-    slide_steady_time: float = 0.3
+    slide_steady_time: float = 0.6
     slide_top_speed: float = 0.6
 
     def __post_init__(self) -> None:
