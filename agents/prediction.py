@@ -54,7 +54,7 @@ from scipy.stats import chi2
 
 from agents.base import Agent
 from poke_gym.belief.credal import possibility_expectation_bounds
-from poke_gym.belief.evidence import compute_evidence
+from poke_gym.belief.evidence import compute_evidence, hull_generators
 from poke_gym.belief.filter import WEAK_PARAMETERS
 from poke_gym.belief.likelihood_rule import LikelihoodRule, spacing_margin, wilks_region
 from poke_gym.belief.observation import Observation
@@ -65,7 +65,7 @@ from poke_gym.envs.experiment import (
     pose_error,
     result_observations,
 )
-from poke_gym.mechanics.wrench import validate_footprint
+from poke_gym.mechanics.wrench import DEFAULT_RESOLUTION, validate_footprint
 from poke_gym.sim.behaviours import Behaviour, plan_ray, push_steps
 from poke_gym.sim.camera import DepthImage, cast, ray_directions
 from poke_gym.sim.rollout import STATE_SPEC, particle_models, set_params, state_offset
@@ -349,6 +349,8 @@ class BeliefView:
     region_extra : room added to the Wilks threshold (the rule's larger region), in
         ``-2 log`` likelihood-ratio units.
     min_region : smallest region size.
+    resolution : the filter's ``hull_resolution`` (the hulls of the hypothetical
+        observations are built like the filter's).
     """
 
     z: NDArray[np.float64]
@@ -366,6 +368,7 @@ class BeliefView:
     length: float
     region_extra: float
     min_region: int
+    resolution: int = DEFAULT_RESOLUTION
 
 
 def scored_subset(log_lik: NDArray[np.float64], max_particles: int, room: float
@@ -412,7 +415,8 @@ def belief_view(belief: Any, level: float = 0.95, max_particles: int = 64) -> Be
                       sd_floor=rule.sd_floors(theta.shape[1], WEAK_PARAMETERS),
                       support=belief.prior.support(), n_history=len(belief.history),
                       jitter=jitter, length=length, region_extra=extra,
-                      min_region=rule.min_region)
+                      min_region=rule.min_region,
+                      resolution=int(belief.options.get("hull_resolution", DEFAULT_RESOLUTION)))
 
 
 def hypothetical_ratios(view: BeliefView, observations: list[Observation],
@@ -446,7 +450,8 @@ def hypothetical_ratios(view: BeliefView, observations: list[Observation],
     """
     gain = np.zeros(view.log_lik.size)
     for t, obs in enumerate(observations):
-        ev = compute_evidence(obs, view.z, view.n_history + t, view.jitter, view.length)
+        ev = compute_evidence(obs, view.z, view.n_history + t, view.jitter, view.length,
+                              generators=hull_generators(obs, resolution=view.resolution))
         gain = gain + ev.log_lik_max
     ll = view.log_lik + gain
     full = np.full(view.theta_all.shape[0], gain.min())

@@ -794,3 +794,39 @@ def test_weak_parameters_get_the_larger_floor_and_old_pickles_load():
         del obs.__dict__[key]
     again = check_observation(pickle.loads(pickle.dumps(obs)))
     assert not np.any(again.force_model_cov) and not np.any(again.kinematics_model_cov)
+
+
+def test_hull_resolution_option_sets_the_friction_polygons():
+    """``hull_resolution`` is validated, and the filter builds every stored observation's
+    generators with it (at rest: that many friction sides per footprint vertex), also when
+    a saved belief is loaded. (The polygons' soundness at any resolution: test_wrench.)"""
+    with pytest.raises(ValueError, match="hull_resolution"):
+        BoundedParticleFilter(_box(np.random.default_rng(0)).prior(), 16,
+                              rng=np.random.default_rng(0), hull_resolution=2)
+    rng = np.random.default_rng(21)
+    box = _box(rng)
+    obs = _pushes(box, rng, 6)
+    f = BoundedParticleFilter(box.prior(), 32, rng=np.random.default_rng(1), hull_resolution=12)
+    for o in obs[:4]:
+        f.update(o)
+    for o, gen in zip(f.history, f._gens, strict=True):
+        np.testing.assert_array_equal(gen.features,
+                                      hull_generators(o, resolution=12).features)
+        if o.motion == "stationary":
+            assert gen.features.shape[0] == 12 * len(o.footprint)
+    assert any(o.motion == "stationary" for o in f.history)
+
+
+def test_pickle_without_a_newer_option_takes_its_default():
+    import pickle
+
+    _, obs, f = _run(44, 32, 2)
+    f.update(obs[0])
+    state = f.__dict__.copy()
+    state["options"] = {k: v for k, v in f.options.items() if k != "hull_resolution"}
+    g = BoundedParticleFilter.__new__(BoundedParticleFilter)
+    g.__setstate__(state)
+    assert g.options["hull_resolution"] == 16
+    g.update(obs[1])  # works
+    h = pickle.loads(pickle.dumps(f))
+    assert h.options == f.options

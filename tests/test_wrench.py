@@ -385,7 +385,7 @@ def test_translation_is_exact():
             assert np.min(np.abs(rows - e).max(axis=1)) < 1e-12
 
 
-@pytest.mark.parametrize("resolution", [3, 8, 16])
+@pytest.mark.parametrize("resolution", [3, 8, 12, 16])
 def test_stationary_friction_bound(resolution):
     """Stationary hull: friction reaches mu in every direction, never beyond mu/cos(pi/K)."""
     rng = np.random.default_rng(resolution)

@@ -39,7 +39,11 @@ from poke_gym.belief.qp_fallback import nnls_certified
 from poke_gym.belief.rules_base import Evidence
 from poke_gym.mechanics.newton_euler import implied_table_wrench
 from poke_gym.mechanics.rigid import table_velocity_field
-from poke_gym.mechanics.wrench import friction_generators, wrenches_from_generators
+from poke_gym.mechanics.wrench import (
+    DEFAULT_RESOLUTION,
+    friction_generators,
+    wrenches_from_generators,
+)
 
 try:  # the fused kernels need numba (as the compiled solvers of active_set do)
     from poke_gym.belief.evidence_jit import _gaussian_batch, _vertices_batch
@@ -176,6 +180,7 @@ def hull_generators(
     *,
     twist_sigmas: float = TWIST_SIGMAS,
     direction_tolerance: float = TWIST_DIRECTION_TOLERANCE,
+    resolution: int = DEFAULT_RESOLUTION,
 ) -> HullGenerators:
     """Build the observation's generator pairs once (``friction_generators``).
 
@@ -198,6 +203,10 @@ def hull_generators(
     obs : the observation.
     twist_sigmas : error radius of the twist, standard deviations (>= 0).
     direction_tolerance : friction-direction widening under twist noise, rad, in (0, pi/2).
+    resolution : sides of the circumscribed friction polygon (``friction_generators``): the
+        hull is a superset of the exact one at any resolution, its excess factor is
+        ``1 / cos(pi / resolution)`` (2.0% at 16, 3.5% at 12) and the cone solves cost about
+        linearly in the generator count.
 
     Returns
     -------
@@ -210,7 +219,7 @@ def hull_generators(
         raise ValueError(f"hull_generators: twist_sigmas must be finite and >= 0, got "
                          f"{twist_sigmas!r}")
     if obs.motion == "stationary":
-        phi = friction_generators(obs.footprint)
+        phi = friction_generators(obs.footprint, resolution=resolution)
     else:
         err = velocity_error_bound(obs, twist_sigmas)
         extra = {}
@@ -222,7 +231,7 @@ def hull_generators(
                 extra = {"direction_tolerance": float(direction_tolerance),
                          "zero_speed_atol": max(err / np.sin(direction_tolerance), 1e-6)}
         phi = friction_generators(obs.footprint, obs.velocity, obs.omega,
-                                  reference=obs.position, **extra)
+                                  reference=obs.position, resolution=resolution, **extra)
     return HullGenerators(features=np.asarray(phi, dtype=np.float64))
 
 

@@ -202,6 +202,11 @@ class BoundedParticleFilter:
         """The update rule object (read its state, do not modify it)."""
         return self._rule
 
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        """Unpickle; options added since the pickle was written take their defaults."""
+        state["options"] = {**DEFAULT_OPTIONS, **state.get("options", {})}
+        self.__dict__.update(state)
+
     # ---------------------------------------------------------------------- update
     def update(self, obs: Observation) -> Evidence:
         """Fold one observation in.
@@ -223,7 +228,7 @@ class BoundedParticleFilter:
         obs = check_observation(obs)
         snapshot = self._snapshot()
         try:
-            gen = hull_generators(obs)
+            gen = hull_generators(obs, resolution=int(self.options["hull_resolution"]))
             ev = compute_evidence(obs, self._z, len(self._history), *self._ev_args(),
                                   generators=gen)
             self._history.append(obs)
@@ -687,7 +692,8 @@ class BoundedParticleFilter:
                   if f"obs{t}__{name}" in arrays}  # files without twist_cov: exact twist
             self._history.append(Observation(**kw, motion=meta["motions"][t],
                                              time=float.fromhex(meta["times"][t])))
-        self._gens = [hull_generators(o) for o in self._history]
+        res = int(self.options["hull_resolution"])
+        self._gens = [hull_generators(o, resolution=res) for o in self._history]
         self._rule.reset(self._n)
         self._rule.load_state_dict({key[6:]: v for key, v in arrays.items()
                                     if key.startswith("rule__")})

@@ -24,6 +24,7 @@ DEFAULT_OPTIONS: dict[str, float | int | bool] = {
     "min_unique": 0.02,  # degenerate below this fraction of distinct particles
     "min_acceptance": 0.002,  # degenerate below this move acceptance rate
     "auto_recover": True,  # rejuvenate automatically when degenerate
+    "hull_resolution": 16,  # sides of the circumscribed friction polygons (>= 3)
 }
 """Maintenance options of :class:`BoundedParticleFilter` and their defaults."""
 
@@ -52,7 +53,8 @@ def check_options(options: dict[str, Any]) -> dict[str, Any]:
         raise ValueError(f"temperature must be finite and >= 1, got {out['temperature']!r}")
     if not 0.0 < float(out["ess_threshold"]) < 1.0:
         raise ValueError("ess_threshold must be in (0, 1)")
-    for key, least in (("n_moves", 0), ("max_moves", 0), ("max_stages", 1)):
+    for key, least in (("n_moves", 0), ("max_moves", 0), ("max_stages", 1),
+                       ("hull_resolution", 3)):
         val = out[key]
         if isinstance(val, bool) or int(val) != val or int(val) < least:
             raise ValueError(f"{key} must be an integer >= {least}, got {val!r}")

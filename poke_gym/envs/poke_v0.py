@@ -30,6 +30,10 @@ from poke_gym.sim.shapes import quat_to_mat
 STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 _REST = 50  # tracker samples averaged for the pose at reset
 _VIEW_ANGLE = 0.2  # rad: a new overhead view is used when the object has tilted this much
+ENV_FILTER_OPTIONS: dict[str, Any] = {"hull_resolution": 12}
+"""The env's defaults over the filter's: 12-sided friction polygons (excess factor 3.5%
+instead of 16's 2.0%, both supersets of the exact hull; the cone solves, most of a step's
+cost, take ~25% less; measured coverage and widths in docs/env.md)."""
 
 
 def _mean_pose(world: PokeWorld, rng: np.random.Generator, k: int) -> tuple:
@@ -103,8 +107,9 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
     - ``n_particles`` (int, 256), ``budget`` (int, 20), ``width_tolerance`` (float, 0.05).
     - ``noise`` (SensorNoise | dict | None): tracker/tip noise (``SensorNoise`` fields).
     - ``mass_range`` ((lo, hi) kg), ``mu_range`` ((lo, hi)): the prior's ranges.
-    - ``geometry_weight`` (float, 1.0), ``filter_options`` (dict), ``experiment`` (
-      ExperimentConfig), ``render_mode`` (``"rgb_array"`` or None).
+    - ``geometry_weight`` (float, 1.0), ``filter_options`` (dict, over
+      :data:`ENV_FILTER_OPTIONS`: ``hull_resolution`` 12), ``experiment`` (ExperimentConfig),
+      ``render_mode`` (``"rgb_array"`` or None).
 
     ## Version History
 
@@ -164,7 +169,7 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
         self.mu_range = _check_range("mu_range", mu_range)
         self.width_tolerance = float(width_tolerance)
         self.geometry_weight = float(geometry_weight)
-        self.filter_options = dict(filter_options or {})
+        self.filter_options = {**ENV_FILTER_OPTIONS, **(filter_options or {})}
         self.experiment = experiment or ExperimentConfig()
         self.render_mode = render_mode
         self.n_actions = 47
