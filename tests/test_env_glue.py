@@ -291,3 +291,30 @@ def test_unrocked_sees_tilt_changes_not_turns():
             w = tilt[max(i - h, 0):i + h + 1]
             expected = labels[i] == "stationary" or bool(np.abs(w - tilt[i]).max() <= tol)
             assert keep[i] == expected, (trial, i)
+
+
+def test_command_changes_marks_the_blocks_of_phase_changes_only():
+    """A commanded profile with known phases (rest, constant speed, a 2 m/s^2 ramp, a stop):
+    with a 1 m/s^2 threshold the blocks of the three changes are marked, with 100 m/s^2 only
+    the stop (0.6 m/s to 0 in one 2 ms step); a constant-speed push marks nothing."""
+    from poke_gym.envs.experiment import command_changes
+
+    dt, b = 0.002, 5
+    speed = np.concatenate([np.zeros(100), np.full(150, 0.05),
+                            0.05 + 2.0 * dt * np.arange(1, 276), np.zeros(100)])
+    x = np.cumsum(speed * dt)
+    controls = np.column_stack([x, np.zeros_like(x), np.full_like(x, 0.02)])
+    n = len(x) // b
+    # the speed changes at steps 100 (rest -> 0.05 m/s), 250 (ramp), 525 (stop); a jump of
+    # the speed is a spike of the acceleration, marked on both of its sides (one step each)
+    changes = (100, 250, 525)
+
+    def near(marked, steps):
+        return all(any(abs(m - s // b) <= 1 for m in marked) for s in steps) and all(
+            any(abs(m - s // b) <= 1 for s in steps) for m in marked)
+
+    assert near(np.flatnonzero(command_changes(controls, n, b, dt, 1.0)), changes)
+    assert near(np.flatnonzero(command_changes(controls, n, b, dt, 100.0)), (525,))
+    steady = np.cumsum(np.full(400, 0.05 * dt))
+    flat = np.column_stack([steady, np.zeros(400), np.zeros(400)])
+    assert not command_changes(flat, 80, b, dt, 1.0).any()

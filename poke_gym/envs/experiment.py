@@ -73,6 +73,10 @@ class ExperimentConfig:
         fit's half-width, 10 by default). 0 keeps them. The same guard drops a moving instant
         with a sample out of tip contact within it (``_contact_steady``: a slide's end, where
         the object slides on alone; those instants excluded the truth by 2 delta-l up to 69).
+    command_jump : a moving instant is also dropped when the tip's commanded acceleration
+        changes by more than this (m/s^2, between two simulation steps) within
+        ``transition_guard`` blocks of it (``command_changes``: the robot's own phase
+        changes, e.g. the end of an accelerating push).
     rock_max : a moving instant is dropped when the object's tilt changes by more than this
         (rad, plus ``sigma_margin`` times the noise of a difference of two averaged tracker
         rotations) within its fit window (``_unrocked``: rocking or stick-slip the fit
@@ -98,6 +102,7 @@ class ExperimentConfig:
     guard: int = 0
     transition_guard: int = 10
     rock_max: float = 0.01
+    command_jump: float = 100.0
     free_space: bool = False
     motions: tuple[str, ...] = ("stationary", "translating", "rotating")
     workspace: tuple[tuple[float, float, float], tuple[float, float, float]] = (
@@ -107,6 +112,9 @@ class ExperimentConfig:
         if not (np.isfinite(self.tilt_max) and self.tilt_max > 0):
             raise ValueError(f"ExperimentConfig.tilt_max must be finite and > 0, got "
                              f"{self.tilt_max}")
+        if not (np.isfinite(self.command_jump) and self.command_jump > 0):
+            raise ValueError(f"ExperimentConfig.command_jump must be finite and > 0, got "
+                             f"{self.command_jump}")
         if not (np.isfinite(self.rock_max) and self.rock_max > 0):
             raise ValueError(f"ExperimentConfig.rock_max must be finite and > 0, got "
                              f"{self.rock_max}")
@@ -347,9 +355,13 @@ def result_observations(result: BehaviourResult, geom: GeometryBounds, noise: Se
     # two noisy directions differ by sqrt(2) x the per-axis noise; sigma_margin of it
     rock = cfg.rock_max + cfg.sigma_margin * np.sqrt(2.0) * float(np.max(noise.marker_rot)) * scale
 
+    changes = command_changes(result.controls, len(st.times), st.block,
+                              float(result.times[1] - result.times[0]), cfg.command_jump)
+
     def refuse(raw: list[str | None]) -> list[str | None]:
         keep = (_untilted(rot, raw, tilt, cfg.guard) & _steady(raw, cfg.transition_guard)
                 & _contact_steady(raw, touching, cfg.transition_guard)
+                & _contact_steady(raw, ~changes, cfg.transition_guard)
                 & _unrocked(rot, raw, s.half_window, rock))
         return [lab if lab in cfg.motions and ok else None
                 for lab, ok in zip(raw, keep, strict=True)]
@@ -447,6 +459,37 @@ def _steady(labels: list[str | None], guard: int) -> NDArray[np.bool_]:
     k = np.arange(n)
     near = c[np.minimum(k + guard + 1, n)] - c[np.maximum(k - guard, 0)] > 0
     return ~(moving & near)
+
+
+def command_changes(controls: NDArray[np.float64], n_blocks: int, block: int, dt: float,
+                    jump: float) -> NDArray[np.bool_]:
+    """(n_blocks,) True for a block in which the tip's commanded acceleration jumps.
+
+    The robot knows its own commands: the second difference of the commanded tip position
+    over ``dt^2`` is the commanded acceleration, and a change of it by more than ``jump``
+    (m/s^2) between consecutive steps marks a phase change (a push starting to speed up,
+    the target stopping at the push's end, the retreat). Moving instants with such a change
+    inside their fit window are dropped (the end of an accelerating push: the tip
+    decelerates, the object slides on against it with a force the fit window blurs; one
+    such instant excluded the true mass and mu by 2 delta-l = 56).
+
+    Parameters
+    ----------
+    controls : (T, 3) commanded tip positions, one per simulation step, m.
+    n_blocks : blocks of the averaged streams.
+    block : samples per block.
+    dt : simulation step, s.
+    jump : smallest change of the commanded acceleration that counts, m/s^2.
+    """
+    c = np.asarray(controls, dtype=np.float64)
+    out = np.zeros(n_blocks, dtype=bool)
+    if len(c) < 4:
+        return out
+    acc = np.diff(c, n=2, axis=0) / dt ** 2  # acc[k]: the command's acceleration at step k + 1
+    step = np.flatnonzero(np.linalg.norm(np.diff(acc, axis=0), axis=1) > jump) + 2
+    blocks = step // max(int(block), 1)
+    out[blocks[blocks < n_blocks]] = True
+    return out
 
 
 def _contact_steady(labels: list[str | None], touching: NDArray[np.bool_], guard: int
