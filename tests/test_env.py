@@ -220,3 +220,18 @@ def test_render_rgb_array():
     assert img.std() > 0
     env.close()
     assert UnknownObjectPokeEnv(**SMALL).render() is None
+
+
+def test_env_filter_options_merge_under_the_users():
+    """The env's filter defaults (12-sided friction polygons) apply unless the user's
+    ``filter_options`` say otherwise; a malformed option is refused by the filter."""
+    from poke_gym.envs.poke_v0 import ENV_FILTER_OPTIONS
+
+    env = UnknownObjectPokeEnv(**SMALL)
+    env.reset(seed=0)
+    assert env.filter.options["hull_resolution"] == ENV_FILTER_OPTIONS["hull_resolution"] == 12
+    env = UnknownObjectPokeEnv(**SMALL, filter_options={"hull_resolution": 16})
+    env.reset(seed=0)
+    assert env.filter.options["hull_resolution"] == 16
+    with pytest.raises(ValueError, match="hull_resolution"):
+        UnknownObjectPokeEnv(**SMALL, filter_options={"hull_resolution": 2})

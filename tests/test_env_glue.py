@@ -318,3 +318,12 @@ def test_command_changes_marks_the_blocks_of_phase_changes_only():
     steady = np.cumsum(np.full(400, 0.05 * dt))
     flat = np.column_stack([steady, np.zeros(400), np.zeros(400)])
     assert not command_changes(flat, 80, b, dt, 1.0).any()
+
+
+@pytest.mark.parametrize("field, bad", [("rock_max", 0.0), ("rock_max", float("nan")),
+                                        ("command_jump", -1.0), ("command_jump", float("inf"))])
+def test_experiment_config_refuses_bad_guards(field, bad):
+    from poke_gym.envs.experiment import ExperimentConfig
+
+    with pytest.raises(ValueError, match=f"ExperimentConfig.{field}"):
+        ExperimentConfig(**{field: bad})

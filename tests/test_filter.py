@@ -796,7 +796,7 @@ def test_weak_parameters_get_the_larger_floor_and_old_pickles_load():
     assert not np.any(again.force_model_cov) and not np.any(again.kinematics_model_cov)
 
 
-def test_hull_resolution_option_sets_the_friction_polygons():
+def test_hull_resolution_option_sets_the_friction_polygons(tmp_path):
     """``hull_resolution`` is validated, and the filter builds every stored observation's
     generators with it (at rest: that many friction sides per footprint vertex), also when
     a saved belief is loaded. (The polygons' soundness at any resolution: test_wrench.)"""
@@ -815,6 +815,12 @@ def test_hull_resolution_option_sets_the_friction_polygons():
         if o.motion == "stationary":
             assert gen.features.shape[0] == 12 * len(o.footprint)
     assert any(o.motion == "stationary" for o in f.history)
+    path = tmp_path / "belief.npz"
+    f.save(path)
+    g = BoundedParticleFilter.load(path)
+    assert g.options["hull_resolution"] == 12
+    for a, b in zip(f._gens, g._gens, strict=True):
+        np.testing.assert_array_equal(a.features, b.features)
 
 
 def test_pickle_without_a_newer_option_takes_its_default():

@@ -38,10 +38,12 @@ def test_fit_is_the_peano_kernel_average_of_the_second_derivative(degree, row):
         integral = quad(lambda s, om=omega, ph=phase: kernel(s) * -om ** 2 * np.sin(om * s + ph),
                         t[0], t[-1], points=list(t), limit=200)[0]
         assert c @ x == pytest.approx(integral, rel=1e-6, abs=1e-8)
-        # the discrete weights: a convex combination close to the same integral (where the
-        # kernel is non-negative: a cubic fit's edge rows are not, and get clipped)
-        if min(kernel(s) for s in t) < -1e-12:
-            assert degree == 3 and row != 10
+        # the discrete weights: a convex combination close to the same integral; a kernel
+        # that goes negative (a cubic fit's rows, here the shifted one) is refused
+        if min(kernel(s) for s in t) < -1e-9 * max(kernel(s) for s in t):
+            assert degree == 3
+            with pytest.raises(ValueError, match="not non-negative"):
+                matched_weights(t, c, t0)
             continue
         w = matched_weights(t, c, t0)
         assert np.all(w >= 0) and w.sum() == pytest.approx(1.0)
@@ -51,8 +53,8 @@ def test_fit_is_the_peano_kernel_average_of_the_second_derivative(degree, row):
 
 def test_matched_weights_reject_a_filter_without_mass():
     t = np.arange(5) * 0.01
-    with pytest.raises(ValueError, match="no positive mass"):
-        matched_weights(t, -np.array([1.0, -2.0, 2.0, -2.0, 1.0]) * 0.0, t[2])
+    with pytest.raises(ValueError, match="not non-negative"):
+        matched_weights(t, np.zeros(5), t[2])
 
 
 def test_matched_force_balances_the_fitted_acceleration():

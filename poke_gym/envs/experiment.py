@@ -77,10 +77,10 @@ class ExperimentConfig:
         changes by more than this (m/s^2, between two simulation steps) within
         ``transition_guard`` blocks of it (``command_changes``: the robot's own phase
         changes, e.g. the end of an accelerating push).
-    rock_max : a moving instant is dropped when the object's tilt changes by more than this
-        (rad, plus ``sigma_margin`` times the noise of a difference of two averaged tracker
-        rotations) within its fit window (``_unrocked``: rocking or stick-slip the fit
-        smooths away).
+    rock_max : a moving instant is dropped when the object's tilt at some sample of its fit
+        window differs from its tilt at the instant by more than this (rad, plus
+        ``sigma_margin`` times the noise of a difference of two averaged tracker rotations;
+        ``_unrocked``: rocking or stick-slip the fit smooths away).
     free_space : also cut the outer bound with the tip's free space (sound, ~1-2 s a call).
     workspace : (lo, hi) box around the marker known to contain the object, marker frame, m.
     """
@@ -321,8 +321,10 @@ def result_observations(result: BehaviourResult, geom: GeometryBounds, noise: Se
     The streams are block-averaged over ``cfg.block`` samples (noise variances divided by
     the block size) and go through the steps of
     :func:`poke_gym.estimation.experiment_observations` (kinematics, labels, then the env's
-    refusals as its ``label_filter``: the tilt drop of :func:`_untilted` and the start/stop
-    drop of :func:`_steady`; instant selection, records); the table footprint at each
+    refusals as its ``label_filter``: the tilt drop of :func:`_untilted`, and for moving
+    instants the start/stop drop of :func:`_steady`, the tip-contact and commanded-phase
+    drops of :func:`_contact_steady` with :func:`command_changes`, the rocking drop of
+    :func:`_unrocked`; instant selection, records); the table footprint at each
     instant is the outer geometry bound placed with the measured pose, enclosed in an octagon
     dilated by the pose error.
 
@@ -467,8 +469,11 @@ def command_changes(controls: NDArray[np.float64], n_blocks: int, block: int, dt
 
     The robot knows its own commands: the second difference of the commanded tip position
     over ``dt^2`` is the commanded acceleration, and a change of it by more than ``jump``
-    (m/s^2) between consecutive steps marks a phase change (a push starting to speed up,
-    the target stopping at the push's end, the retreat). Moving instants with such a change
+    (m/s^2) between consecutive steps marks a phase change. At the default 100 m/s^2 that
+    is a jump of the commanded speed by more than 0.2 m/s in one 2 ms step: the target
+    stopping at the end of an accelerating push, some leash corrections at the force limit;
+    not the start of the 2 m/s^2 ramp, which the matched force averages consistently.
+    Moving instants with such a change
     inside their fit window are dropped (the end of an accelerating push: the tip
     decelerates, the object slides on against it with a force the fit window blurs; one
     such instant excluded the true mass and mu by 2 delta-l = 56).

@@ -40,6 +40,7 @@ class Kinematics:
     window : (T, 2) int, [start, stop) sample indices of each instant's fit window.
     interior : (T,) bool, True where the window is centred on the instant (edge instants
         use a shifted window: larger variance and bias).
+    degree : the local fit's polynomial degree.
     """
 
     times: NDArray[np.float64]
@@ -52,6 +53,7 @@ class Kinematics:
     cov: NDArray[np.float64]
     window: NDArray[np.int64]
     interior: NDArray[np.bool_]
+    degree: int = 2
 
     @property
     def twist_cov(self) -> NDArray[np.float64]:
@@ -253,4 +255,5 @@ def estimate_kinematics(
         cov=cov,
         window=np.stack([idx[:, 0], idx[:, -1] + 1], axis=1).astype(np.int64),
         interior=(ar - half >= 0) & (ar + half <= n - 1),
+        degree=int(degree),
     )

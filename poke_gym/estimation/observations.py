@@ -133,7 +133,6 @@ def build_observations(
     contact_cov: ArrayLike | None = None,
     smooth_force: bool = False,
     matched_force: bool = False,
-    degree: int = 2,
 ) -> list[Observation]:
     """Observation records at the chosen instants.
 
@@ -155,7 +154,6 @@ def build_observations(
         with the weights through which the fitted acceleration averages the true one
         (:func:`matched_weights`), so force and acceleration describe the same interval of
         time; its covariance is propagated.
-    degree : the kinematics fit's polynomial degree (for ``matched_force``).
 
     Returns
     -------
@@ -185,7 +183,7 @@ def build_observations(
             raise ValueError(f"build_observations: instant {i} has no usable label ({lab!r})")
         force, fcov = f[i], fc[i]
         if matched_force:
-            force, fcov = _matched_force(kin, int(i), f, fc, degree)
+            force, fcov = _matched_force(kin, int(i), f, fc)
         elif smooth_force:
             force, fcov = _smoothed_force(kin, int(i), f, fc)
         fp = footprint(int(i)) if callable(footprint) else footprint
@@ -218,9 +216,11 @@ def matched_weights(times: ArrayLike, second: ArrayLike, centre: float) -> NDArr
     ``centre`` and maps a parabola to its curvature) estimates the integral of the true
     second derivative against its Peano kernel ``K(s) = sum_i second_i (t_i - s)_+`` (for
     ``s >= centre``; mirrored below), a non-negative bell of unit integral for a local
-    quadratic fit. The weights are that kernel at the samples, times the trapezoid rule's
-    spacing, renormalised (negative values, possible for an unusual filter, are clipped:
-    the weights stay a convex combination).
+    quadratic fit. The kernel is piecewise linear with kinks at the samples and zero at the
+    window's ends, so the trapezoid rule on the samples integrates it exactly: the weights are
+    the kernel at the samples times the rule's spacing (they sum to 1 up to rounding, and are
+    renormalised). A filter whose kernel goes negative (a cubic fit's rows near a record's
+    end, or on strongly jittered stamps) gives no convex combination: refused.
 
     Parameters
     ----------
@@ -236,25 +236,26 @@ def matched_weights(times: ArrayLike, second: ArrayLike, centre: float) -> NDArr
     c = np.asarray(second, dtype=np.float64)
     d = t[None, :] - t[:, None]  # d[j, i] = t_i - t_j
     after = np.where(t[:, None] >= centre, np.clip(d, 0.0, None), np.clip(-d, 0.0, None))
-    k = np.clip((after * c[None, :]).sum(axis=1), 0.0, None)
+    k = (after * c[None, :]).sum(axis=1)
+    if k.min() < -1e-9 * max(float(k.max()), 0.0) or not k.max() > 0:
+        raise ValueError("matched_weights: the filter's kernel is not non-negative (min "
+                         f"{k.min():.3g}, max {k.max():.3g}): no matched average")
+    k = np.clip(k, 0.0, None)  # rounding-level negatives
     gaps = np.diff(t)
     span = np.concatenate([[0.0], gaps]) + np.concatenate([gaps, [0.0]])
     w = k * 0.5 * span
-    total = w.sum()
-    if not total > 0:
-        raise ValueError("matched_weights: the filter's kernel has no positive mass")
-    return w / total
+    return w / w.sum()
 
 
 def _matched_force(
-    kin: Kinematics, i: int, f: NDArray[np.float64], fc: NDArray[np.float64], degree: int
+    kin: Kinematics, i: int, f: NDArray[np.float64], fc: NDArray[np.float64]
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """The force averaged like the acceleration at instant i, and its covariance."""
     lo, hi = kin.window[i]
     times = kin.times[lo:hi]
     w = hi - lo
     # the same local fit as the kinematics' (window [lo, hi), evaluated at instant i)
-    _, filt = fit_filters(times, (w - 1) // 2, degree)
+    _, filt = fit_filters(times, (w - 1) // 2, kin.degree)
     weights = matched_weights(times, filt[i - lo, 2], float(kin.times[i]))
     force = weights @ f[lo:hi]
     cov = np.einsum("w,wij->ij", weights ** 2, fc[lo:hi])

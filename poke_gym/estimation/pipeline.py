@@ -116,6 +116,5 @@ def experiment_observations(
     idx = select_instants(kin, labels, forces, force_cov, in_contact, s.max_instants,
                           s.per_case, s.min_separation)
     obs = build_observations(kin, idx, labels, contact_points, forces, force_cov, footprint,
-                             contact_cov, s.smooth_force, s.matched_force,
-                             s.degree)
+                             contact_cov, s.smooth_force, s.matched_force)
     return ExperimentEstimate(kinematics=kin, labels=labels, indices=idx, observations=obs)

@@ -146,6 +146,9 @@ class Motion:
             val = getattr(self, name)
             if not (np.isfinite(val) and val >= 0):
                 raise ValueError(f"Motion.{name}: must be non-negative and finite, got {val}")
+        if not np.isfinite(self.slide_top_speed):
+            raise ValueError(f"Motion.slide_top_speed: must be finite, got "
+                             f"{self.slide_top_speed}")
         if self.slide_accel > 0 and not self.slide_top_speed > self.push_speed:
             raise ValueError(f"Motion.slide_top_speed: must exceed push_speed "
                              f"({self.push_speed}), got {self.slide_top_speed}")
