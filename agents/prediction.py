@@ -652,6 +652,22 @@ def _window_kinematics(world: Any, states: NDArray[np.float64], rows: NDArray[np
     return lin.mean(axis=0), ang.mean(axis=0), t @ lin / den, t @ ang / den
 
 
+def _slope_weights(rows: NDArray[np.intp], sampled: NDArray[np.intp]) -> NDArray[np.float64]:
+    """Weights (sum 1, >= 0) at ``sampled`` rows of the least-squares velocity slope's kernel.
+
+    The slope ``sum_i t_i v_i / sum_i t_i^2`` over ``rows`` (centred times ``t_i``, ``v`` the
+    running sum of the per-step accelerations ``a_j``) equals ``sum_j K_j a_j`` with
+    ``K_j = sum_{i >= j} t_i / sum_i t_i^2``: a non-negative bell. Each sampled row gets the
+    kernel's mass of the rows nearest to it (the force is only sampled every few steps).
+    """
+    t = (rows - rows.mean()).astype(np.float64)
+    k = np.clip(np.cumsum(t[::-1])[::-1], 0.0, None)  # K_j up to the common factor
+    nearest = np.abs(rows[:, None] - np.asarray(sampled)[None, :]).argmin(axis=1)
+    w = np.bincount(nearest, weights=k, minlength=len(sampled))
+    total = w.sum()
+    return w / total if total > 0 else np.full(len(sampled), 1.0 / len(sampled))
+
+
 def _instant_obs(world: Any, model: mujoco.MjModel, d: mujoco.MjData,
                  states: NDArray[np.float64], controls: NDArray[np.float64], row: int,
                  half: int, ctx: _ObsContext) -> Observation | None:
@@ -659,7 +675,8 @@ def _instant_obs(world: Any, model: mujoco.MjModel, d: mujoco.MjData,
     skip it (no firm contact, or a motion case it does not use).
 
     Kinematics are window means and slopes (:func:`_window_kinematics`, ``+-half`` steps);
-    the tip force is the mean over every 5th step of the window.
+    the tip force is averaged over every 5th step of the window with the slope's own kernel
+    (:func:`_slope_weights`), as the env's matched force is with its fit's.
     """
     rows = np.arange(max(row - half, 0), min(row + half, len(states) - 1) + 1)
     forces = []
@@ -671,7 +688,7 @@ def _instant_obs(world: Any, model: mujoco.MjModel, d: mujoco.MjData,
         if pt is None:
             return None
         forces.append(f)
-    force = np.mean(forces, axis=0)
+    force = _slope_weights(rows, rows[::5]) @ np.asarray(forces)
     mujoco.mj_setState(model, d, states[row], STATE_SPEC)
     d.ctrl[:] = controls[row]
     mujoco.mj_forward(model, d)

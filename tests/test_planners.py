@@ -354,3 +354,21 @@ def test_rest_pool_and_label_refuse_silent_defaults():
     v, w = np.array([0.05, 0, 0]), np.array([0, 0, 0.07])  # omega_z within 2x of 0.05
     assert _label(v, w, ctx) is None
     assert _label(v, w, ctx, 1.25) == "rotating"
+
+
+def test_slope_weights_reproduce_the_least_squares_slope():
+    """Oracle: numpy's polyfit slope of the running sum of random accelerations equals the
+    kernel-weighted accelerations (all rows sampled); the weights are a convex combination
+    also when only every 5th row is sampled."""
+    from agents.prediction import _slope_weights
+
+    rng = np.random.default_rng(3)
+    rows = np.arange(40, 91)
+    for _ in range(5):
+        a = rng.normal(size=len(rows))
+        v = np.cumsum(a)
+        slope = np.polyfit(rows.astype(float), v, 1)[0]
+        assert _slope_weights(rows, rows) @ a == pytest.approx(slope, rel=1e-10, abs=1e-12)
+    w = _slope_weights(rows, rows[::5])
+    assert np.all(w >= 0) and w.sum() == pytest.approx(1.0)
+    assert w.argmax() == len(w) // 2  # peaked at the centre
