@@ -40,7 +40,9 @@ class ExperimentConfig:
         averages the true one (the fit window is +-100 ms, the contacts chatter at ~45 Hz
         and the accelerating slides change the force within a window; with the sample's force
         they excluded the true mass and mu in 1 of 15 episodes, single instants by 2 delta-l
-        up to 41; with the matched force in none, docs/env.md).
+        up to 41; with the matched force in none, docs/env.md). ``max_instants`` is 3: a
+        slide's stationary, steady and accelerating instants; a fourth (mostly a topple's)
+        narrowed mu by 6-14% and cost a third of a step at 1024 particles (docs/env.md).
     block : simulation samples averaged into one (5 x 2 ms: a 100 Hz stream).
     accel_floor, alpha_floor, force_floor : model-error standard deviations of the linear
         (m/s^2) and angular (rad/s^2) acceleration and of the tip force (N) of each
@@ -86,7 +88,7 @@ class ExperimentConfig:
     """
 
     estimation: EstimationSettings = field(default_factory=lambda: EstimationSettings(
-        half_window=10, degree=2, rotation_noise_frame="body", max_instants=4,
+        half_window=10, degree=2, rotation_noise_frame="body", max_instants=3,
         matched_force=True))
     block: int = 5
     accel_floor: float = 0.1
