@@ -204,6 +204,9 @@ def test_truth_inside_intervals_after_a_few_experiments():
     motions = {o.motion for o in env.unwrapped.filter.history}
     assert {"translating", "rotating"} <= motions
     assert min(info["width_ratios"][k] for k in ("mass", "mu", "com_x", "com_y")) < 0.8
+    # the slides' accelerating part separates m from mu: both narrow, not only their product
+    # (0.08 and 0.12 of the prior here; constant-speed slides, slide_accel = 0: 0.40 and 0.97)
+    assert info["width_ratios"]["mass"] < 0.3 and info["width_ratios"]["mu"] < 0.3
 
 
 def test_render_rgb_array():
