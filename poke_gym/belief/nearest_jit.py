@@ -582,28 +582,80 @@ def cone_batch(points, target, rtol, atol, lrtol, latol, cap, start):
     return mu, d2, ok, act
 
 
+@njit(cache=True, inline="always")
+def _upper6(w):
+    """The 21 upper-triangular entries of the 6 x 6 whitener w, row by row (held in
+    registers by the loops that use them)."""
+    return (w[0, 0], w[0, 1], w[0, 2], w[0, 3], w[0, 4], w[0, 5],
+            w[1, 1], w[1, 2], w[1, 3], w[1, 4], w[1, 5],
+            w[2, 2], w[2, 3], w[2, 4], w[2, 5],
+            w[3, 3], w[3, 4], w[3, 5],
+            w[4, 4], w[4, 5],
+            w[5, 5])
+
+
+@njit(cache=True, inline="always")
+def _store_whitened6(v0, v1, v2, v3, v4, v5, u, at, an2, j) -> None:
+    """``at[c, j] = sum_{q <= c} v_q w[q, c]`` (``u = _upper6(w)``), summed from 0.0 in q
+    order (the bits of the general loop), and ``an2[j]`` the squared norm of the column
+    (summed from 0.0 in coordinate order, as :func:`_cone_norms` does)."""
+    a0 = 0.0 + v0 * u[0]
+    a1 = (0.0 + v0 * u[1]) + v1 * u[6]
+    a2 = ((0.0 + v0 * u[2]) + v1 * u[7]) + v2 * u[11]
+    a3 = (((0.0 + v0 * u[3]) + v1 * u[8]) + v2 * u[12]) + v3 * u[15]
+    a4 = ((((0.0 + v0 * u[4]) + v1 * u[9]) + v2 * u[13]) + v3 * u[16]) + v4 * u[18]
+    a5 = (((((0.0 + v0 * u[5]) + v1 * u[10]) + v2 * u[14]) + v3 * u[17]) + v4 * u[19]) \
+        + v5 * u[20]
+    at[0, j], at[1, j], at[2, j], at[3, j], at[4, j], at[5, j] = a0, a1, a2, a3, a4, a5
+    an2[j] = (((((0.0 + a0 * a0) + a1 * a1) + a2 * a2) + a3 * a3) + a4 * a4) + a5 * a5
+
+
 @njit(cache=True, error_model="numpy")
 def _whiten6(vt, w, at, an2) -> None:
-    """``at[c, j] = sum_{q <= c} vt[q, j] w[q, c]`` for d = 6, summed from 0.0 in q order (the
-    bits of the general loop) with the six coordinates of a generator held in registers: one
-    pass along the generators that vectorises; an2[j] receives the squared norm of column j
-    (summed from 0.0 in coordinate order, as :func:`_cone_norms` does)."""
-    w00, w01, w02, w03, w04, w05 = w[0, 0], w[0, 1], w[0, 2], w[0, 3], w[0, 4], w[0, 5]
-    w11, w12, w13, w14, w15 = w[1, 1], w[1, 2], w[1, 3], w[1, 4], w[1, 5]
-    w22, w23, w24, w25 = w[2, 2], w[2, 3], w[2, 4], w[2, 5]
-    w33, w34, w35 = w[3, 3], w[3, 4], w[3, 5]
-    w44, w45 = w[4, 4], w[4, 5]
-    w55 = w[5, 5]
+    """:func:`_store_whitened6` of every generator column of vt (d = 6): one pass along the
+    generators with the whitener's entries in registers, the bits of the general loop."""
+    u = _upper6(w)
     for j in range(vt.shape[1]):
-        v0, v1, v2, v3, v4, v5 = vt[0, j], vt[1, j], vt[2, j], vt[3, j], vt[4, j], vt[5, j]
-        a0 = 0.0 + v0 * w00
-        a1 = (0.0 + v0 * w01) + v1 * w11
-        a2 = ((0.0 + v0 * w02) + v1 * w12) + v2 * w22
-        a3 = (((0.0 + v0 * w03) + v1 * w13) + v2 * w23) + v3 * w33
-        a4 = ((((0.0 + v0 * w04) + v1 * w14) + v2 * w24) + v3 * w34) + v4 * w44
-        a5 = (((((0.0 + v0 * w05) + v1 * w15) + v2 * w25) + v3 * w35) + v4 * w45) + v5 * w55
-        at[0, j], at[1, j], at[2, j], at[3, j], at[4, j], at[5, j] = a0, a1, a2, a3, a4, a5
-        an2[j] = (((((0.0 + a0 * a0) + a1 * a1) + a2 * a2) + a3 * a3) + a4 * a4) + a5 * a5
+        _store_whitened6(vt[0, j], vt[1, j], vt[2, j], vt[3, j], vt[4, j], vt[5, j], u, at,
+                         an2, j)
+
+
+@njit(cache=True, inline="always")
+def _whiten_target(p, w, t, d) -> None:
+    """``t = p @ w`` (w upper triangular), summed as ``whiten_case`` does (target negated)."""
+    for c in range(d):
+        acc = 0.0
+        for q in range(c + 1):
+            acc += (0.0 - p[q]) * w[q, c]
+        t[c] = -acc
+
+
+@njit(cache=True, inline="always")
+def _scale6(t, an, d, m) -> float:
+    """The squared scale of :func:`_cone_norms` from the squared column norms an (turned
+    into norms in place) and the target t."""
+    s2 = 0.0
+    for q in range(d):
+        s2 += t[q] * t[q]
+    for j in range(m):
+        s2 = max(s2, an[j])
+        an[j] = np.sqrt(an[j])
+    return s2
+
+
+@njit(cache=True, inline="always")
+def _overflows(at, t, s2, limit, d, m) -> bool:
+    """Whether a whitened coordinate exceeds ``limit`` in absolute value (or is not
+    finite); none can when the scale is within it (each is at most its column's norm)."""
+    if s2 <= limit * limit:
+        return False
+    for c in range(d):
+        if not abs(t[c]) <= limit:
+            return True
+        for j in range(m):
+            if not abs(at[c, j]) <= limit:
+                return True
+    return False
 
 
 @njit(cache=True, error_model="numpy")
@@ -617,19 +669,10 @@ def whiten_cone(vt, p, w, at, t, an, limit) -> tuple[float, bool]:
     (the target negated), summed in the same order; the inner loops run along generators.
     """
     d, m = vt.shape
-    for c in range(d):
-        acc = 0.0
-        for q in range(c + 1):
-            acc += (0.0 - p[q]) * w[q, c]
-        t[c] = -acc
+    _whiten_target(p, w, t, d)
     if d == 6:
         _whiten6(vt, w, at, an)
-        s2 = 0.0
-        for q in range(d):
-            s2 += t[q] * t[q]
-        for j in range(m):
-            s2 = max(s2, an[j])
-            an[j] = np.sqrt(an[j])
+        s2 = _scale6(t, an, d, m)
     else:
         for c in range(d):
             for j in range(m):
@@ -639,15 +682,7 @@ def whiten_cone(vt, p, w, at, t, an, limit) -> tuple[float, bool]:
                 for j in range(m):
                     at[c, j] += vt[q, j] * wq
         s2 = _cone_norms(at, t, an)
-    if s2 <= limit * limit:  # every coordinate is at most its column's norm
-        return s2, False
-    for c in range(d):
-        if not abs(t[c]) <= limit:
-            return s2, True
-        for j in range(m):
-            if not abs(at[c, j]) <= limit:
-                return s2, True
-    return s2, False
+    return s2, _overflows(at, t, s2, limit, d, m)
 
 
 @njit(cache=True, error_model="numpy")
@@ -745,28 +780,13 @@ def _features_whitened6(pt, c1, c2, c3, u, w, at, an2) -> None:
     """:func:`_unit_wrenches_t` then :func:`_whiten6` in one pass along the features: each
     feature's unit-normal wrench (the same expressions) is whitened in registers, never
     stored (the same bits as the two passes)."""
-    w00, w01, w02, w03, w04, w05 = w[0, 0], w[0, 1], w[0, 2], w[0, 3], w[0, 4], w[0, 5]
-    w11, w12, w13, w14, w15 = w[1, 1], w[1, 2], w[1, 3], w[1, 4], w[1, 5]
-    w22, w23, w24, w25 = w[2, 2], w[2, 3], w[2, 4], w[2, 5]
-    w33, w34, w35 = w[3, 3], w[3, 4], w[3, 5]
-    w44, w45 = w[4, 4], w[4, 5]
-    w55 = w[5, 5]
+    wu = _upper6(w)
     cu = c3 * u
     for j in range(pt.shape[1]):
-        v0 = u * pt[0, j]
-        v1 = u * pt[1, j]
-        v2 = 1.0
-        v3 = (pt[3, j] - c2) + cu * pt[1, j]
-        v4 = (c1 - pt[2, j]) - cu * pt[0, j]
-        v5 = u * ((pt[4, j] - c1 * pt[1, j]) + c2 * pt[0, j])
-        a0 = 0.0 + v0 * w00
-        a1 = (0.0 + v0 * w01) + v1 * w11
-        a2 = ((0.0 + v0 * w02) + v1 * w12) + v2 * w22
-        a3 = (((0.0 + v0 * w03) + v1 * w13) + v2 * w23) + v3 * w33
-        a4 = ((((0.0 + v0 * w04) + v1 * w14) + v2 * w24) + v3 * w34) + v4 * w44
-        a5 = (((((0.0 + v0 * w05) + v1 * w15) + v2 * w25) + v3 * w35) + v4 * w45) + v5 * w55
-        at[0, j], at[1, j], at[2, j], at[3, j], at[4, j], at[5, j] = a0, a1, a2, a3, a4, a5
-        an2[j] = (((((0.0 + a0 * a0) + a1 * a1) + a2 * a2) + a3 * a3) + a4 * a4) + a5 * a5
+        _store_whitened6(u * pt[0, j], u * pt[1, j], 1.0,
+                         (pt[3, j] - c2) + cu * pt[1, j],
+                         (c1 - pt[2, j]) - cu * pt[0, j],
+                         u * ((pt[4, j] - c1 * pt[1, j]) + c2 * pt[0, j]), wu, at, an2, j)
 
 
 @njit(cache=True, error_model="numpy")
@@ -776,27 +796,10 @@ def _whiten_features(pt, c1, c2, c3, u, p, w, at, t, an, limit) -> tuple[float, 
     :func:`_features_whitened6`, then whiten_cone's target, scale and overflow test (the same
     operations, the same bits)."""
     d, m = 6, pt.shape[1]
-    for c in range(d):
-        acc = 0.0
-        for q in range(c + 1):
-            acc += (0.0 - p[q]) * w[q, c]
-        t[c] = -acc
+    _whiten_target(p, w, t, d)
     _features_whitened6(pt, c1, c2, c3, u, w, at, an)
-    s2 = 0.0
-    for q in range(d):
-        s2 += t[q] * t[q]
-    for j in range(m):
-        s2 = max(s2, an[j])
-        an[j] = np.sqrt(an[j])
-    if s2 <= limit * limit:  # every coordinate is at most its column's norm
-        return s2, False
-    for c in range(d):
-        if not abs(t[c]) <= limit:
-            return s2, True
-        for j in range(m):
-            if not abs(at[c, j]) <= limit:
-                return s2, True
-    return s2, False
+    s2 = _scale6(t, an, d, m)
+    return s2, _overflows(at, t, s2, limit, d, m)
 
 
 @njit(cache=True, error_model="numpy")
