@@ -249,10 +249,10 @@ def test_steady_drops_moving_instants_at_a_start_or_stop_only():
     assert _steady([t, t, s], 1).tolist() == [True, False, True]
 
 
-def test_contact_steady_drops_moving_instants_near_a_contact_change_only():
+def test_clear_of_drops_moving_instants_near_a_contact_change_only():
     """Brute force over small streams: a moving instant is kept exactly when every sample
     within ``guard`` of it is touching; resting and refused instants are always kept."""
-    from poke_gym.envs.experiment import _contact_steady
+    from poke_gym.envs.experiment import _clear_of
 
     cases = ("stationary", "translating", "rotating", None)
     rng = np.random.default_rng(5)
@@ -261,12 +261,12 @@ def test_contact_steady_drops_moving_instants_near_a_contact_change_only():
         labels = [cases[i] for i in rng.integers(0, 4, n)]
         touching = rng.random(n) < 0.7
         for guard in (0, 1, 3):
-            keep = _contact_steady(labels, touching, guard)
+            keep = _clear_of(labels, ~touching, guard)
             for i, lab in enumerate(labels):
                 window = touching[max(i - guard, 0):i + guard + 1]
                 moving = lab in ("translating", "rotating")
                 assert keep[i] == (not moving or guard == 0 or bool(window.all()))
-    assert _contact_steady(["translating"] * 3, np.ones(3, dtype=bool), 5).all()
+    assert _clear_of(["translating"] * 3, np.zeros(3, dtype=bool), 5).all()
 
 
 def test_unrocked_sees_tilt_changes_not_turns():

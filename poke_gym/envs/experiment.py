@@ -73,7 +73,7 @@ class ExperimentConfig:
         it: the object starts or stops inside the fit window, and the fit smooths that
         acceleration step (see ``_steady``). Keep it at least ``estimation.half_window`` (the
         fit's half-width, 10 by default). 0 keeps them. The same guard drops a moving instant
-        with a sample out of tip contact within it (``_contact_steady``: a slide's end, where
+        with a sample out of tip contact within it (``_clear_of``: a slide's end, where
         the object slides on alone; those instants excluded the truth by 2 delta-l up to 69).
     command_jump : a moving instant is also dropped when the tip's commanded acceleration
         changes by more than this (m/s^2, between two simulation steps) within
@@ -325,7 +325,7 @@ def result_observations(result: BehaviourResult, geom: GeometryBounds, noise: Se
     :func:`poke_gym.estimation.experiment_observations` (kinematics, labels, then the env's
     refusals as its ``label_filter``: the tilt drop of :func:`_untilted`, and for moving
     instants the start/stop drop of :func:`_steady`, the tip-contact and commanded-phase
-    drops of :func:`_contact_steady` with :func:`command_changes`, the rocking drop of
+    drops of :func:`_clear_of` with :func:`command_changes`, the rocking drop of
     :func:`_unrocked`; instant selection, records); the table footprint at each
     instant is the outer geometry bound placed with the measured pose, enclosed in an octagon
     dilated by the pose error.
@@ -364,8 +364,7 @@ def result_observations(result: BehaviourResult, geom: GeometryBounds, noise: Se
 
     def refuse(raw: list[str | None]) -> list[str | None]:
         keep = (_untilted(rot, raw, tilt, cfg.guard) & _steady(raw, cfg.transition_guard)
-                & _contact_steady(raw, touching, cfg.transition_guard)
-                & _contact_steady(raw, ~changes, cfg.transition_guard)
+                & _clear_of(raw, ~touching | changes, cfg.transition_guard)
                 & _unrocked(rot, raw, s.half_window, rock))
         return [lab if lab in cfg.motions and ok else None
                 for lab, ok in zip(raw, keep, strict=True)]
@@ -391,11 +390,22 @@ def _untilted(rot: NDArray[np.float64], labels: list[str | None], tilt: float,
     z = rot[:, :, 2]
     cos = np.clip(z @ z[0], -1.0, 1.0)
     bad = (np.arccos(cos) > tilt) | np.array([lab == "pivoting" for lab in labels], dtype=bool)
-    if guard > 0 and np.any(bad):
-        c = np.concatenate([[0], np.cumsum(bad)])
-        i = np.arange(len(bad))
-        bad = c[np.minimum(i + guard + 1, len(bad))] - c[np.maximum(i - guard, 0)] > 0
-    return ~bad
+    return ~_near(bad, guard)
+
+
+def _near(mask: NDArray[np.bool_], guard: int) -> NDArray[np.bool_]:
+    """(T,) True where ``mask`` is True within ``guard`` samples (``mask`` itself at 0)."""
+    mask = np.asarray(mask, dtype=bool)
+    if guard <= 0 or not np.any(mask):
+        return mask.copy()
+    c = np.concatenate([[0], np.cumsum(mask)])
+    k = np.arange(len(mask))
+    return c[np.minimum(k + guard + 1, len(mask))] - c[np.maximum(k - guard, 0)] > 0
+
+
+def _moving(labels: list[str | None]) -> NDArray[np.bool_]:
+    """(T,) True at translating and rotating instants."""
+    return np.array([lab in ("translating", "rotating") for lab in labels], dtype=bool)
 
 
 def _unrocked(rot: NDArray[np.float64], labels: list[str | None], half_window: int,
@@ -418,7 +428,7 @@ def _unrocked(rot: NDArray[np.float64], labels: list[str | None], half_window: i
     tol : largest tilt change, rad.
     """
     n = len(labels)
-    moving = np.array([lab in ("translating", "rotating") for lab in labels], dtype=bool)
+    moving = _moving(labels)
     if half_window <= 0 or not np.any(moving):
         return np.ones(n, dtype=bool)
     up = rot[:, 2, :]
@@ -444,7 +454,7 @@ def _steady(labels: list[str | None], guard: int) -> NDArray[np.bool_]:
     guard : half-width, samples (0: keep every instant).
     """
     n = len(labels)
-    moving = np.array([lab in ("translating", "rotating") for lab in labels], dtype=bool)
+    moving = _moving(labels)
     if guard <= 0 or not np.any(moving):
         return np.ones(n, dtype=bool)
     rest = np.array([lab == "stationary" for lab in labels], dtype=bool)
@@ -459,10 +469,7 @@ def _steady(labels: list[str | None], guard: int) -> NDArray[np.bool_]:
             i = j
         else:
             i += 1
-    c = np.concatenate([[0], np.cumsum(rest)])
-    k = np.arange(n)
-    near = c[np.minimum(k + guard + 1, n)] - c[np.maximum(k - guard, 0)] > 0
-    return ~(moving & near)
+    return ~(moving & _near(rest, guard))
 
 
 def command_changes(controls: NDArray[np.float64], n_blocks: int, block: int, dt: float,
@@ -499,28 +506,25 @@ def command_changes(controls: NDArray[np.float64], n_blocks: int, block: int, dt
     return out
 
 
-def _contact_steady(labels: list[str | None], touching: NDArray[np.bool_], guard: int
-                    ) -> NDArray[np.bool_]:
-    """(T,) False for a moving instant with a loss or start of tip contact within ``guard``
-    samples. The fit window smooths the acceleration across it while the force at the
-    instant is the one sample's: when a push stops and the object slides on alone, the fit's
-    acceleration mixes the push with the free slide.
+def _clear_of(labels: list[str | None], bad: NDArray[np.bool_], guard: int
+              ) -> NDArray[np.bool_]:
+    """(T,) False for a moving instant with a ``bad`` sample within ``guard`` samples.
+
+    The env's ``bad`` samples: those out of tip contact (a push's end, where the object
+    slides on alone: the instant's single contact point and the sliding hull's twist do not
+    hold across it; measured before the matched force, such instants excluded the truth by 2
+    delta-l up to 69), and the blocks of a jump of the commanded tip speed
+    (:func:`command_changes`).
 
     Parameters
     ----------
     labels : T motion labels (None: refused).
-    touching : (T,) whether the tip touches at each sample.
+    bad : (T,) the samples to keep clear of.
     guard : half-width, samples (0: keep every instant).
     """
-    n = len(labels)
-    moving = np.array([lab in ("translating", "rotating") for lab in labels], dtype=bool)
-    if guard <= 0 or not np.any(moving):
-        return np.ones(n, dtype=bool)
-    free = ~np.asarray(touching, dtype=bool)
-    c = np.concatenate([[0], np.cumsum(free)])
-    k = np.arange(n)
-    near = c[np.minimum(k + guard + 1, n)] - c[np.maximum(k - guard, 0)] > 0
-    return ~(moving & near)
+    if guard <= 0:
+        return np.ones(len(labels), dtype=bool)
+    return ~(_moving(labels) & _near(bad, guard))
 
 
 def model_error_split(obs: Observation, cfg: ExperimentConfig) -> Observation:
