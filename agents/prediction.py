@@ -65,7 +65,7 @@ from poke_gym.envs.experiment import (
     pose_error,
     result_observations,
 )
-from poke_gym.mechanics.wrench import DEFAULT_RESOLUTION, validate_footprint
+from poke_gym.mechanics.wrench import validate_footprint
 from poke_gym.sim.behaviours import Behaviour, plan_ray, push_steps
 from poke_gym.sim.camera import DepthImage, cast, ray_directions
 from poke_gym.sim.rollout import STATE_SPEC, particle_models, set_params, state_offset
@@ -368,7 +368,7 @@ class BeliefView:
     length: float
     region_extra: float
     min_region: int
-    resolution: int = DEFAULT_RESOLUTION
+    resolution: int
 
 
 def scored_subset(log_lik: NDArray[np.float64], max_particles: int, room: float
@@ -416,7 +416,7 @@ def belief_view(belief: Any, level: float = 0.95, max_particles: int = 64) -> Be
                       support=belief.prior.support(), n_history=len(belief.history),
                       jitter=jitter, length=length, region_extra=extra,
                       min_region=rule.min_region,
-                      resolution=int(belief.options.get("hull_resolution", DEFAULT_RESOLUTION)))
+                      resolution=int(belief.options["hull_resolution"]))
 
 
 def hypothetical_ratios(view: BeliefView, observations: list[Observation],

@@ -205,8 +205,8 @@ def hull_generators(
     direction_tolerance : friction-direction widening under twist noise, rad, in (0, pi/2).
     resolution : sides of the circumscribed friction polygon (``friction_generators``): the
         hull is a superset of the exact one at any resolution, its excess factor is
-        ``1 / cos(pi / resolution)`` (2.0% at 16, 3.5% at 12) and the cone solves cost about
-        linearly in the generator count.
+        ``1 / cos(pi / resolution)`` (2.0% at 16, 3.5% at 12); fewer generators make the
+        cone solves cheaper (measured in the env: ~12% at 12 sides against 16).
 
     Returns
     -------

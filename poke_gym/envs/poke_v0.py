@@ -33,8 +33,9 @@ _REST = 50  # tracker samples averaged for the pose at reset
 _VIEW_ANGLE = 0.2  # rad: a new overhead view is used when the object has tilted this much
 ENV_FILTER_OPTIONS: dict[str, Any] = {"hull_resolution": 12}
 """The env's defaults over the filter's: 12-sided friction polygons (excess factor 3.5%
-instead of 16's 2.0%, both supersets of the exact hull; the cone solves, most of a step's
-cost, take ~25% less; measured coverage and widths in docs/env.md)."""
+instead of 16's 2.0%, both supersets of the exact hull). Measured on 60 episodes: the same
+coverage and no measurable width cost; a step at 1024 particles ~5% cheaper (the cone
+kernel ~12%); docs/env.md, "Coverage, current")."""
 
 
 def _mean_pose(world: PokeWorld, rng: np.random.Generator, k: int) -> tuple:
