@@ -593,7 +593,7 @@ class _ObsContext:
 
 
 def _obs_context(env: Any, tip_radius: float, band: float = 1.25) -> _ObsContext:
-    cfg, noise = env.experiment, env.noise
+    cfg, noise = env.config.experiment, env.config.noise
     block = max(int(cfg.block), 1)
     f_std = np.asarray(noise.tip_force, dtype=np.float64) / np.sqrt(block)
     p_std = np.asarray(noise.tip_pos, dtype=np.float64) / np.sqrt(block)
@@ -875,23 +875,14 @@ def simulate_exact(env: Any, index: int, theta: NDArray[np.float64] | None = Non
     -------
     (BehaviourResult, list of Observation)
     """
-    from poke_gym.sim.world import PokeWorld
-
     world = env.world
-    clone = object.__new__(PokeWorld)
-    clone.__dict__.update(world.__dict__)
-    clone._renderer = None
-    clone.model = copy.copy(world.model)
+    model = None
     if theta is not None:
-        set_params(clone.model, world.index, np.asarray(theta, dtype=np.float64))
-    clone.data = mujoco.MjData(clone.model)
-    mujoco.mj_setState(clone.model, clone.data, world.get_state(), STATE_SPEC)
-    clone.data.ctrl[:] = world.data.ctrl
-    clone.data.qacc_warmstart[:] = world.data.qacc_warmstart
-    mujoco.mj_forward(clone.model, clone.data)
-    clone.rng = copy.deepcopy(world.rng)
-    result = clone.run_behaviour(int(index))
-    est = result_observations(result, copy.deepcopy(env.geometry), env.noise, env.experiment)
+        model = copy.copy(world.model)
+        set_params(model, world.index, np.asarray(theta, dtype=np.float64))
+    result = world.copy(model).run_behaviour(int(index))
+    cfg = env.config
+    est = result_observations(result, copy.deepcopy(env.geometry), cfg.noise, cfg.experiment)
     return result, [] if est is None else list(est.observations)
 
 

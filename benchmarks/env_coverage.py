@@ -41,7 +41,7 @@ def run_episode(seed: int, experiments: int, particles: int,
     from poke_gym.envs.experiment import ExperimentConfig
 
     env = gymnasium.make("UnknownObjectPoke-v0", n_particles=particles, budget=experiments,
-                         max_episode_steps=experiments, experiment=ExperimentConfig(**(glue or {})))
+                         experiment=ExperimentConfig(**(glue or {})))
     _, info = env.reset(seed=seed)
     rng = np.random.default_rng(seed)
     t0 = time.perf_counter()

@@ -41,21 +41,70 @@ def _rollout(env, seed, actions):
 
 
 def test_registration_both_ways():
-    env = gymnasium.make("poke_gym:UnknownObjectPoke-v0", **SMALL)
+    code = ("import gymnasium\n"
+            "env = gymnasium.make('poke_gym:UnknownObjectPoke-v0', n_particles=16)\n"
+            "print(type(env.unwrapped).__name__)\n")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True)
+    assert out.stdout.strip() == "UnknownObjectPokeEnv"
+    env = gymnasium.make("UnknownObjectPoke-v0", **SMALL)  # poke_gym imported above
     assert isinstance(env.unwrapped, UnknownObjectPokeEnv)
-    assert gymnasium.spec("UnknownObjectPoke-v0").max_episode_steps == 20
-    poke_gym._install_env_registration()  # re-registration is a no-op, not an error
+    spec = gymnasium.spec("UnknownObjectPoke-v0")
+    assert spec.max_episode_steps is None  # the env's budget ends episodes
+    assert spec.entry_point == "poke_gym.envs.poke_v0:UnknownObjectPokeEnv"
     env.close()
 
 
-def test_registration_when_poke_gym_is_imported_before_gymnasium():
-    code = ("import sys, poke_gym\n"
-            "assert 'gymnasium' not in sys.modules and 'mujoco' not in sys.modules\n"
-            "import gymnasium\n"
+def test_importing_poke_gym_registers_without_mujoco():
+    code = ("import sys, poke_gym, gymnasium\n"
+            "assert 'mujoco' not in sys.modules and 'torch' not in sys.modules\n"
             "print(gymnasium.spec('UnknownObjectPoke-v0').entry_point)\n")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True)
     assert out.stdout.strip() == "poke_gym.envs.poke_v0:UnknownObjectPokeEnv"
+
+
+def _episode_length(env, action=46):
+    """Steps until the episode ends, with the cheapest behaviour (a top probe)."""
+    env.reset(seed=0)
+    for n in range(1, 100):
+        _, _, terminated, truncated, info = env.step(action)
+        if terminated or truncated:
+            assert truncated and not terminated and info["experiments"] == n
+            return n
+    raise AssertionError("the episode did not end")
+
+
+@pytest.mark.parametrize("budget, limit", [(3, None), (3, "budget"), (3, -1), (40, None),
+                                           (40, "budget")])
+def test_budget_is_the_episode_length(budget, limit):
+    """budget=N gives N experiments with max_episode_steps omitted, equal to N, or -1 (no
+    TimeLimit), past the 20 of the default budget."""
+    kw = {**CHEAP, "budget": budget, "width_tolerance": 1e-9}
+    if limit is not None:
+        kw["max_episode_steps"] = budget if limit == "budget" else limit
+    env = gymnasium.make("UnknownObjectPoke-v0", **kw)
+    assert _episode_length(env) == budget
+    env.close()
+
+
+@pytest.mark.parametrize("kw, limit", [({"budget": 40}, 20), ({}, 40), ({"budget": 3}, 2)])
+def test_conflicting_max_episode_steps_is_refused(kw, limit):
+    with pytest.raises(ValueError, match=f"max_episode_steps={limit} differs from budget"):
+        gymnasium.make("UnknownObjectPoke-v0", max_episode_steps=limit, **kw)
+
+
+def test_sb3_vector_env_ends_at_the_budget():
+    from stable_baselines3.common.env_util import make_vec_env
+
+    vec = make_vec_env("UnknownObjectPoke-v0", n_envs=2, seed=0,
+                       env_kwargs={**CHEAP, "budget": 3, "width_tolerance": 1e-9})
+    vec.reset()
+    for step in range(1, 4):
+        _, _, dones, infos = vec.step(np.array([46, 45]))
+        assert dones.tolist() == [step == 3] * 2
+    assert all(i["TimeLimit.truncated"] for i in infos)
+    vec.close()
 
 
 def test_gymnasium_check_env():
@@ -144,11 +193,39 @@ def test_action_outside_space(action):
     ({"mass_range": (2.0, 1.0)}, "mass_range"), ({"mu_range": "low"}, "mu_range"),
     ({"noise": {"bogus": 1.0}}, "noise"), ({"render_mode": "human"}, "render_mode"),
     ({"object_mjcf": "<body><geom type='box'"}, "malformed XML"),
-    ({"object_mjcf": 3}, "object_mjcf"),
+    ({"object_mjcf": 3}, "object_mjcf"), ({"budget": True}, "budget"),
+    ({"budget": 2.0}, "budget"), ({"width_tolerance": 0.0}, "width_tolerance"),
+    ({"width_tolerance": "small"}, "width_tolerance"), ({"geometry_weight": -1}, "geometry_weight"),
+    ({"geometry_weight": float("nan")}, "geometry_weight"), ({"noise": 3}, "noise"),
+    ({"filter_options": [("jitter", 1)]}, "filter_options"), ({"experiment": {}}, "experiment"),
+    ({"mass_range": (0.0, 1.0)}, "mass_range"), ({"mu_range": (0.1, float("inf"))}, "mu_range"),
 ])
 def test_malformed_keywords(kw, word):
     with pytest.raises(ValueError, match=word):
         UnknownObjectPokeEnv(**{**SMALL, **kw})
+
+
+def test_settings_are_one_frozen_normalised_record():
+    import dataclasses
+
+    from poke_gym.envs.config import EnvConfig
+    from poke_gym.sim import SensorNoise
+
+    env = UnknownObjectPokeEnv(n_particles=np.int64(32), budget=np.int32(3), mass_range=[1, 2],
+                               noise={"tip_force": 0.1}, filter_options={"jitter": 0.5})
+    cfg = env.config
+    assert isinstance(cfg, EnvConfig) and type(cfg.n_particles) is int and cfg.budget == 3
+    assert cfg.mass_range == (1.0, 2.0) and isinstance(cfg.noise, SensorNoise)
+    np.testing.assert_array_equal(cfg.noise.tip_force, [0.1, 0.1, 0.1])
+    assert cfg.filter_options == {"hull_resolution": 12, "jitter": 0.5}
+    assert isinstance(cfg.experiment, ExperimentConfig)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        cfg.budget = 5  # type: ignore[misc]
+    # the env's keywords are exactly the record's fields, each with a check and a doc line
+    for f in dataclasses.fields(EnvConfig):
+        assert callable(f.metadata["check"]) and f.metadata["doc"], f.name
+    default = UnknownObjectPokeEnv().config
+    assert (default.budget, default.n_particles, default.mass_range) == (20, 256, (0.05, 5.0))
 
 
 def test_unknown_keyword_is_rejected():
@@ -228,7 +305,7 @@ def test_render_rgb_array():
 def test_env_filter_options_merge_under_the_users():
     """The env's filter defaults (12-sided friction polygons) apply unless the user's
     ``filter_options`` say otherwise; a malformed option is refused by the filter."""
-    from poke_gym.envs.poke_v0 import ENV_FILTER_OPTIONS
+    from poke_gym.envs.config import ENV_FILTER_OPTIONS
 
     env = UnknownObjectPokeEnv(**SMALL)
     env.reset(seed=0)

@@ -16,7 +16,7 @@ from poke_gym.envs.experiment import (
     result_observations,
 )
 from poke_gym.envs.summary import OBS_SIZE, Outcome, axis_offsets, belief_vector
-from poke_gym.geometry import GeometryBounds
+from poke_gym.geometry import GeometryBounds, GeometrySummary
 from poke_gym.sim import PokeWorld
 from poke_gym.sim.shapes import quat_to_mat
 
@@ -108,8 +108,9 @@ def test_belief_vector_layout_and_nan_guard():
     n = len(PARAMETER_NAMES)
     sup = np.column_stack([np.zeros(n), np.full(n, 2.0)])
     iv = np.column_stack([np.full(n, 0.5), np.full(n, 1.0)])
-    geom = {"inner_volume": 1.0, "outer_volume": 4.0, "inner_offsets": np.full(6, -np.inf),
-            "outer_offsets": np.arange(6.0) / 100}
+    geom = GeometrySummary(inner_volume=1.0, outer_volume=4.0, inner_offsets=np.full(6, -np.inf),
+                           outer_offsets=np.arange(6.0) / 100,
+                           com_box=(np.zeros(3), np.ones(3)), inconsistencies=0)
     dirs = np.array([[1, 0, 0], [-1, 0, 0], [0, 1, 0], [0, -1, 0], [0, 0, 1], [0, 0, -1]], float)
     v = belief_vector(iv, sup, geom, dirs, 8.0, Outcome(), 47, 0.5, 1.0, False, 64)
     assert v.shape == (OBS_SIZE,) and v.dtype == np.float32

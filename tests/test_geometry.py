@@ -470,3 +470,25 @@ def test_balls_flagged_as_missing_the_outer_bound_do_miss_it():
     hits = np.any(np.all(pts @ a.T <= b, axis=2), axis=1)
     assert not np.any(hits & ~flag)  # never drops a ball that meets the polytope
     assert (~flag).sum() > 50 and hits.sum() > 20  # both cases occur
+
+
+def test_summary_is_a_typed_record_of_the_bounds():
+    """The summary holds what the bounds' own queries return (a box: oracle by hand)."""
+    import dataclasses
+
+    from poke_gym.geometry import GeometrySummary
+
+    g = GeometryBounds(workspace=((-0.1, -0.2, 0.0), (0.1, 0.2, 0.3)))
+    g.add_surface_points(np.array([[0.0, 0.0, 0.1], [0.05, 0.0, 0.1], [0.0, 0.05, 0.1],
+                                   [0.0, 0.0, 0.15]]))
+    s = g.summary()
+    assert isinstance(s, GeometrySummary)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        s.inner_volume = 0.0  # type: ignore[misc]
+    assert s.outer_volume == pytest.approx(0.2 * 0.4 * 0.3)
+    assert s.inner_volume == pytest.approx(0.05 ** 3 / 6)
+    np.testing.assert_allclose(s.com_box[0], [-0.1, -0.2, 0.0], atol=1e-12)
+    np.testing.assert_allclose(s.com_box[1], [0.1, 0.2, 0.3], atol=1e-12)
+    np.testing.assert_array_equal(s.outer_offsets, g.outer_offsets())
+    np.testing.assert_array_equal(s.inner_offsets, g.inner_offsets())
+    assert s.inconsistencies == g.inconsistencies == 0

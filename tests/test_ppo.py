@@ -162,8 +162,7 @@ needs_policy = pytest.mark.skipif(not SHIPPED_POLICY.is_file(),
 
 @needs_policy
 def test_shipped_policy_acts_on_real_env():
-    env = gym.make("poke_gym:UnknownObjectPoke-v0", n_particles=16, budget=2,
-                   max_episode_steps=2)
+    env = gym.make("poke_gym:UnknownObjectPoke-v0", n_particles=16, budget=2)
     obs, info = env.reset(seed=5)
     agent = PPOAgent()
     agent.reset(env, seed=1)

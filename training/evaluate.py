@@ -77,7 +77,7 @@ def object_spec(name: str) -> Any:
 def make_poke_env(object_name: str, *, n_particles: int, experiments: int) -> gym.Env:
     """``UnknownObjectPoke-v0`` on a built-in object, with the belief size and budget.
 
-    The env is made with ``gymnasium.make`` (budget and ``max_episode_steps`` = experiments).
+    The env is made with ``gymnasium.make`` (``budget`` = experiments: the episode length).
     If the env takes no object-spec keyword (``obj``/``object_spec``), the spec is set on the
     unwrapped env's ``object_spec`` attribute, which v0 uses at every reset in place of a
     random draw.
@@ -92,7 +92,7 @@ def make_poke_env(object_name: str, *, n_particles: int, experiments: int) -> gy
     key = next((k for k in ("obj", "object_spec") if k in params), None)
     kwargs: dict[str, Any] = {key: spec} if key else {"object_family": family}
     env = gym.make("UnknownObjectPoke-v0", n_particles=int(n_particles),
-                   budget=int(experiments), max_episode_steps=int(experiments), **kwargs)
+                   budget=int(experiments), **kwargs)
     if key is None:
         if not hasattr(env.unwrapped, "object_spec"):
             raise ValueError("UnknownObjectPoke-v0 accepts no built-in object (no obj= keyword "

@@ -77,7 +77,7 @@ class Args:
     n_particles: int = 64
     """Particles of the env's belief."""
     budget: int = 10
-    """Experiments per episode (the env's budget and its TimeLimit)."""
+    """Experiments per episode (the env's budget: the episode length)."""
     object_family: str | None = None
     """Object family of the training objects (box, cylinder, prism, composite); None = any."""
     n_steps: int = 96
@@ -369,9 +369,8 @@ class TqdmCallback(BaseCallback):
 
 # --- envs, model, run ------------------------------------------------------------------------
 def env_kwargs(args: Args) -> dict[str, Any]:
-    """Keyword arguments of ``gymnasium.make`` for the env (belief size, budget, TimeLimit)."""
-    kw: dict[str, Any] = {"n_particles": args.n_particles, "budget": args.budget,
-                          "max_episode_steps": args.budget}
+    """Keyword arguments of ``gymnasium.make`` for the env (belief size, budget)."""
+    kw: dict[str, Any] = {"n_particles": args.n_particles, "budget": args.budget}
     if args.object_family is not None:
         kw["object_family"] = args.object_family
     return kw

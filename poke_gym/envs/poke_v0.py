@@ -5,16 +5,14 @@ from __future__ import annotations
 from typing import Any
 
 import gymnasium as gym
-import mujoco
 import numpy as np
 from gymnasium import spaces
 from numpy.typing import NDArray
 
 from poke_gym import PARAMETER_NAMES
 from poke_gym.belief.filter import BoundedParticleFilter
-from poke_gym.belief.filter_options import check_options
+from poke_gym.envs.config import RENDER_MODES, EnvConfig
 from poke_gym.envs.experiment import (
-    ExperimentConfig,
     add_view,
     make_prior,
     pose_error,
@@ -24,18 +22,12 @@ from poke_gym.envs.experiment import (
 )
 from poke_gym.envs.summary import OBS_BOUND, OBS_SIZE, Outcome, belief_vector
 from poke_gym.geometry import GeometryBounds
-from poke_gym.sim import FAMILIES, PokeWorld, SensorNoise, SimulationUnstable, object_from_mjcf
+from poke_gym.sim import PokeWorld, SimulationUnstable, object_from_mjcf
 from poke_gym.sim.sensors import add_noise, noisy_quats
 from poke_gym.sim.shapes import quat_to_mat
 
-STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 _REST = 50  # tracker samples averaged for the pose at reset
 _VIEW_ANGLE = 0.2  # rad: a new overhead view is used when the object has tilted this much
-ENV_FILTER_OPTIONS: dict[str, Any] = {"hull_resolution": 12}
-"""The env's defaults over the filter's: 12-sided friction polygons (excess factor 3.5%
-instead of 16's 2.0%, both supersets of the exact hull). Measured on 60 episodes: the same
-coverage and no measurable width cost; a step at 1024 particles ~5% cheaper (the cone
-kernel ~12%); docs/env.md, "Coverage, current")."""
 
 
 def _mean_pose(world: PokeWorld, rng: np.random.Generator, k: int) -> tuple:
@@ -46,16 +38,6 @@ def _mean_pose(world: PokeWorld, rng: np.random.Generator, k: int) -> tuple:
     quats = quats * np.where(quats @ quats[0] < 0, -1.0, 1.0)[:, None]
     qm = quats.mean(axis=0)
     return quat_to_mat(qm / np.linalg.norm(qm)), pos
-
-
-def _check_range(name: str, v: object, positive: bool = True) -> tuple[float, float]:
-    try:
-        lo, hi = (float(x) for x in v)  # type: ignore[union-attr]
-    except (TypeError, ValueError):
-        raise ValueError(f"UnknownObjectPoke: {name} must be a (lo, hi) pair, got {v!r}") from None
-    if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi and (lo > 0 or not positive)):
-        raise ValueError(f"UnknownObjectPoke: {name} needs finite 0 < lo < hi, got {v!r}")
-    return lo, hi
 
 
 class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
@@ -77,10 +59,31 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
 
     ## Observation Space
 
-    ``Box(-10, 10, (60,), float32)``: a summary of the belief, laid out in
-    :mod:`poke_gym.envs.summary`: width ratios of the 11 intervals, the intervals normalised by
-    the prior's range, the outer/inner geometry offsets along the marker axes, volume ratios,
-    the last experiment's outcome, progress and filter health.
+    ``Box(-10, 10, (60,), float32)``, a summary of the belief (blocks of
+    :data:`poke_gym.envs.summary.LAYOUT`; ``OBS_SLICES[name]`` indexes one). Parameters are
+    in ``PARAMETER_NAMES`` order (mass, com_x, com_y, com_z, mu, ixx, iyy, izz, ixy, ixz,
+    iyz); the geometry is in the marker frame.
+
+    | index | meaning | units |
+    |---|---|---|
+    | 0:11 | interval width over the prior's, per parameter (1: nothing learned) | - |
+    | 11:22 | interval lower ends, normalised: (lo - prior lo) / prior width | - |
+    | 22:33 | interval upper ends, normalised the same way | - |
+    | 33:39 | outer bound's support along +x, -x, +y, -y, +z, -z (marker frame) | dm |
+    | 39:45 | inner hull's support along the same axes (0 while unknown) | dm |
+    | 45 | inner volume over outer volume | - |
+    | 46 | outer volume over the outer volume at reset | - |
+    | 47 | observations of the last experiment over the per-experiment maximum | - |
+    | 48:51 | fractions of those that were stationary, translating, rotating | - |
+    | 51 | the last experiment detected contact | 0 / 1 |
+    | 52 | marker displacement during the last experiment | dm |
+    | 53 | marker rotation during the last experiment | rad |
+    | 54 | (last action + 1) over the number of actions (0 before the first) | - |
+    | 55 | experiments done over the budget | - |
+    | 56 | effective sample size over the particle count | - |
+    | 57 | the filter's degeneracy flag | 0 / 1 |
+    | 58 | the last experiment was recentred first | 0 / 1 |
+    | 59 | log10 of the particle count over 4 | - |
 
     ## Rewards
 
@@ -97,84 +100,52 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
 
     ## Episode End
 
-    Terminated when every width ratio is below ``width_tolerance``; truncated after
-    ``budget`` experiments, or when the simulation becomes unstable or cannot run the
-    experiment (``info["simulation_unstable"]``, ``info["simulation_warning"]``; the belief is
-    left untouched).
+    Terminated when every width ratio is below ``width_tolerance``. Truncated after
+    ``budget`` experiments (the env's own count: the registration sets no
+    ``max_episode_steps``, and a ``max_episode_steps`` other than ``budget`` given to
+    ``gymnasium.make`` is refused), or when the simulation becomes unstable or cannot run
+    the experiment (``info["simulation_unstable"]``, ``info["simulation_warning"]``; the
+    belief is left untouched).
 
     ## Arguments
 
-    - ``object_mjcf`` (str | None): an MJCF ``<body>`` fragment (optional site ``marker``).
-    - ``object_family`` (str | None): one of ``box, cylinder, prism, composite``; None draws one.
-    - ``n_particles`` (int, 256), ``budget`` (int, 20), ``width_tolerance`` (float, 0.05).
-    - ``noise`` (SensorNoise | dict | None): tracker/tip noise (``SensorNoise`` fields).
-    - ``mass_range`` ((lo, hi) kg), ``mu_range`` ((lo, hi)): the prior's ranges.
-    - ``geometry_weight`` (float, 1.0), ``filter_options`` (dict, over
-      :data:`ENV_FILTER_OPTIONS`: ``hull_resolution`` 12), ``experiment`` (ExperimentConfig),
-      ``render_mode`` (``"rgb_array"`` or None).
+    Keyword arguments, validated by :class:`poke_gym.envs.config.EnvConfig` (a bad value is
+    a ``ValueError`` naming it, an unknown keyword a ``TypeError``):
+
+    | argument | default | meaning |
+    |---|---|---|
+    | `object_mjcf` | `None` | the user's object: MJCF text (`<body>`, `<mujoco>`) or a file path |
+    | `object_family` | `None` | `box`, `cylinder`, `prism`, `composite`, None draws one |
+    | `n_particles` | `256` | particles of the filter |
+    | `budget` | `20` | experiments per episode (then truncated) |
+    | `noise` | `SensorNoise()` | tracker and tip noise (`SensorNoise` or a dict of it) |
+    | `mass_range` | `(0.05, 5.0)` | the prior's mass range (lo, hi), kg |
+    | `mu_range` | `(0.05, 1.2)` | the prior's table friction range (lo, hi) |
+    | `width_tolerance` | `0.05` | terminated when every width ratio is below |
+    | `geometry_weight` | `1.0` | weight of the geometry reward term |
+    | `filter_options` | `{'hull_resolution': 12}` | the filter's options, over the env's defaults |
+    | `experiment` | `ExperimentConfig()` | settings of the sensor-to-belief glue |
+    | `render_mode` | `None` | `"rgb_array"` or None |
 
     ## Version History
 
-    - v0: initial version.
+    - v0 (unreleased; improved in place):
+
+      - an episode lasts ``budget`` experiments whatever ``max_episode_steps`` says (the
+        registration's ``TimeLimit`` of 20 is gone; a ``max_episode_steps`` other than
+        ``budget`` is an error);
+      - ``object_mjcf`` also takes a ``<mujoco>`` document (mesh assets, inline or OBJ/STL
+        files) or a path to an MJCF file;
+      - the settings are ``env.config`` (an ``EnvConfig``), not one attribute each;
+      - initial version.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 4}
+    metadata = {"render_modes": list(RENDER_MODES), "render_fps": 4}
 
-    def __init__(
-        self,
-        object_mjcf: str | None = None,
-        object_family: str | None = None,
-        n_particles: int = 256,
-        budget: int = 20,
-        noise: SensorNoise | dict[str, Any] | None = None,
-        mass_range: tuple[float, float] = (0.05, 5.0),
-        mu_range: tuple[float, float] = (0.05, 1.2),
-        width_tolerance: float = 0.05,
-        geometry_weight: float = 1.0,
-        filter_options: dict[str, Any] | None = None,
-        experiment: ExperimentConfig | None = None,
-        render_mode: str | None = None,
-    ) -> None:
-        if object_mjcf is not None and not isinstance(object_mjcf, str):
-            raise ValueError("UnknownObjectPoke: object_mjcf must be an MJCF <body> string")
-        if object_family is not None and object_family not in FAMILIES:
-            raise ValueError(f"UnknownObjectPoke: object_family {object_family!r} not in "
-                             f"{FAMILIES}")
-        if not isinstance(n_particles, int | np.integer) or isinstance(n_particles, bool) \
-                or n_particles < 16:
-            raise ValueError(f"UnknownObjectPoke: n_particles must be an integer >= 16, "
-                             f"got {n_particles!r}")
-        if not isinstance(budget, int | np.integer) or isinstance(budget, bool) or budget < 1:
-            raise ValueError(f"UnknownObjectPoke: budget must be an integer >= 1, got {budget!r}")
-        if not (np.isfinite(width_tolerance) and width_tolerance > 0):
-            raise ValueError("UnknownObjectPoke: width_tolerance must be finite and > 0")
-        if not (np.isfinite(geometry_weight) and geometry_weight >= 0):
-            raise ValueError("UnknownObjectPoke: geometry_weight must be finite and >= 0")
-        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
-            raise ValueError(f"UnknownObjectPoke: render_mode {render_mode!r} not in "
-                             f"{self.metadata['render_modes']}")
-        if isinstance(noise, dict):
-            try:
-                noise = SensorNoise(**noise)
-            except TypeError as exc:
-                raise ValueError(f"UnknownObjectPoke: bad noise settings ({exc})") from None
-        if noise is not None and not isinstance(noise, SensorNoise):
-            raise ValueError("UnknownObjectPoke: noise must be a SensorNoise, a dict or None")
-        if experiment is not None and not isinstance(experiment, ExperimentConfig):
-            raise ValueError("UnknownObjectPoke: experiment must be an ExperimentConfig")
-        self.object_spec = object_from_mjcf(object_mjcf) if object_mjcf is not None else None
-        self.object_family = object_family
-        self.n_particles = int(n_particles)
-        self.budget = int(budget)
-        self.noise = noise or SensorNoise()
-        self.mass_range = _check_range("mass_range", mass_range)
-        self.mu_range = _check_range("mu_range", mu_range)
-        self.width_tolerance = float(width_tolerance)
-        self.geometry_weight = float(geometry_weight)
-        self.filter_options = {**ENV_FILTER_OPTIONS, **(filter_options or {})}
-        check_options(self.filter_options)  # a malformed option fails here, by name
-        self.experiment = experiment or ExperimentConfig()
-        self.render_mode = render_mode
+    def __init__(self, **settings: Any) -> None:
+        self.config = cfg = EnvConfig(**settings)
+        self.render_mode = cfg.render_mode
+        self.object_spec = None if cfg.object_mjcf is None else object_from_mjcf(cfg.object_mjcf)
         self.n_actions = 47
         self.action_space = spaces.Discrete(self.n_actions)
         self.observation_space = spaces.Box(-OBS_BOUND, OBS_BOUND, (OBS_SIZE,), np.float32)
@@ -192,24 +163,25 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
         obj_rng = np.random.default_rng(int(seeds[2]))
         from poke_gym.sim import random_object  # local: only needed for random objects
 
-        obj = self.object_spec or random_object(obj_rng, self.object_family)
-        self.world = PokeWorld(obj, self._world_rng, noise=self.noise)
+        cfg = self.config
+        obj = self.object_spec or random_object(obj_rng, cfg.object_family)
+        self.world = PokeWorld(obj, self._world_rng, noise=cfg.noise)
         if len(self.world.behaviours) != self.n_actions:
             raise ValueError("UnknownObjectPoke: the behaviour library changed size")
-        cfg = self.experiment
-        self.geometry = GeometryBounds(workspace=cfg.workspace)
+        glue = cfg.experiment
+        self.geometry = GeometryBounds(workspace=glue.workspace)
         self._pose = _mean_pose(self.world, self._world_rng, _REST)
         self._views = [self._pose[0].T @ np.array([0.0, 0.0, 1.0])]
         add_view(self.geometry, self.world.silhouette(), self._pose,
-                 pose_error(self.noise, cfg, _REST), cfg)
-        self.prior = make_prior(self.geometry, self.mass_range, self.mu_range)
-        self.filter = BoundedParticleFilter(self.prior, self.n_particles, rng=self._filter_rng,
-                                            **self.filter_options)
+                 pose_error(cfg.noise, glue, _REST), glue)
+        self.prior = make_prior(self.geometry, cfg.mass_range, cfg.mu_range)
+        self.filter = BoundedParticleFilter(self.prior, cfg.n_particles, rng=self._filter_rng,
+                                            **cfg.filter_options)
         self._support = self.prior.support()
         self._outer0 = self.geometry.outer_volume()
         self._steps = 0
         self._view_conflicts = 0
-        self._outcome = Outcome(max_observations=cfg.estimation.max_instants)
+        self._outcome = Outcome(max_observations=glue.estimation.max_instants)
         self._width = self.filter.total_width()
         self._gap = self._geometry_gap()
         info = self._info({"width": 0.0, "geometry": 0.0}, unstable=False)
@@ -230,30 +202,30 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
             info = self._info({"width": 0.0, "geometry": 0.0}, unstable=True)
             info["simulation_warning"] = f"{type(exc).__name__}: {exc}"
             return self._obs(), 0.0, False, True, info
-        cfg = self.experiment
-        est = result_observations(result, self.geometry, self.noise, cfg)
+        cfg, glue = self.config, self.config.experiment
+        est = result_observations(result, self.geometry, cfg.noise, glue)
         obs_list = [] if est is None else est.observations
         for o in obs_list:
             self.filter.update(o)
-        update_geometry(self.geometry, result, self.noise, cfg)
-        rest = resting_pose(result, cfg.rest_samples)
+        update_geometry(self.geometry, result, cfg.noise, glue)
+        rest = resting_pose(result, glue.rest_samples)
         if rest is not None:
             self._pose = rest
         if rest is not None and self._new_viewpoint(rest[0]):
             try:
                 add_view(self.geometry, self.world.silhouette(), rest,
-                         pose_error(self.noise, cfg, cfg.rest_samples), cfg)
+                         pose_error(cfg.noise, glue, glue.rest_samples), glue)
             except ValueError:  # the view contradicts the bounds (kept as they were)
                 self._view_conflicts += 1
         self._outcome = self._outcome_of(result, obs_list, a)
         width, gap = self.filter.total_width(), self._geometry_gap()
         terms = {"width": float(self._width - width),
-                 "geometry": float(self.geometry_weight * (self._gap - gap))}
+                 "geometry": float(cfg.geometry_weight * (self._gap - gap))}
         self._width, self._gap = width, gap
         reward = float(sum(terms.values()))
         ratios = self.filter.width_ratios()
-        terminated = bool(max(ratios.values()) < self.width_tolerance)
-        truncated = bool(self._steps >= self.budget and not terminated)
+        terminated = bool(max(ratios.values()) < cfg.width_tolerance)
+        truncated = bool(self._steps >= cfg.budget and not terminated)
         return self._obs(), reward, terminated, truncated, self._info(terms, unstable=False)
 
     # ------------------------------------------------------------------ pieces
@@ -277,31 +249,33 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
         q0, q1 = result.marker_quat[0], result.marker_quat[-1]
         angle = 2.0 * np.arccos(np.clip(abs(float(q0 @ q1)), 0.0, 1.0))
         return Outcome(n_observations=len(obs_list),
-                       max_observations=self.experiment.estimation.max_instants,
+                       max_observations=self.config.experiment.estimation.max_instants,
                        motions=tuple(o.motion for o in obs_list),
                        contact=bool(result.contact_detected),
                        displacement=float(np.linalg.norm(p1 - p0)), rotation=float(angle),
                        action=action, recentred=bool(result.recentred))
 
     def _obs(self) -> NDArray[np.float32]:
+        cfg = self.config
         return belief_vector(self.filter.interval_array(), self._support,
                              self.geometry.summary(), self.geometry.directions, self._outer0,
-                             self._outcome, self.n_actions, self._steps / self.budget,
-                             self.filter.ess / self.n_particles, self.filter.degenerate,
-                             self.n_particles)
+                             self._outcome, self.n_actions, self._steps / cfg.budget,
+                             self.filter.ess / cfg.n_particles, self.filter.degenerate,
+                             cfg.n_particles)
 
     def _info(self, terms: dict[str, float], unstable: bool) -> dict[str, Any]:
+        assert self.world is not None
         g = self.geometry.summary()
-        lo, hi = g["com_box"]  # type: ignore[misc]
+        lo, hi = g.com_box
         diag = self.filter.diagnostics()
         return {
-            "truth": self.world.truth(),  # type: ignore[union-attr]
+            "truth": self.world.truth(),
             "intervals": self.filter.intervals(),
             "width_ratios": self.filter.width_ratios(),
-            "geometry": {"inner_volume": float(g["inner_volume"]),  # type: ignore[arg-type]
-                         "outer_volume": float(g["outer_volume"]),  # type: ignore[arg-type]
-                         "com_box": (np.asarray(lo).copy(), np.asarray(hi).copy()),
-                         "inconsistencies": int(g["inconsistencies"]),  # type: ignore
+            "geometry": {"inner_volume": float(g.inner_volume),
+                         "outer_volume": float(g.outer_volume),
+                         "com_box": (lo.copy(), hi.copy()),
+                         "inconsistencies": g.inconsistencies,
                          "view_conflicts": self._view_conflicts},
             "reward_terms": dict(terms),
             "ess": float(self.filter.ess),
@@ -312,7 +286,7 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
             "experiments": self._steps,
         }
 
-    # ------------------------------------------------------------------ render, pickle
+    # ------------------------------------------------------------------ render
     def render(self) -> NDArray[np.uint8] | None:
         if self.render_mode is None or self.world is None:
             return None
@@ -333,28 +307,3 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
             self._renderer = None
         if self.world is not None:
             self.world.close()
-
-    def __getstate__(self) -> dict[str, Any]:
-        state = dict(self.__dict__)
-        state["_renderer"] = None
-        world = state.pop("world")
-        if world is not None:
-            n = mujoco.mj_stateSize(world.model, STATE)
-            phys = np.empty(n)
-            mujoco.mj_getState(world.model, world.data, phys, STATE)
-            state["_world_recipe"] = (world.obj, phys, world.rng.bit_generator.state)
-        else:
-            state["_world_recipe"] = None
-        return state
-
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        recipe = state.pop("_world_recipe")
-        self.__dict__.update(state)
-        self.world = None
-        if recipe is not None:
-            obj, phys, rng_state = recipe
-            self.world = PokeWorld(obj, self._world_rng, noise=self.noise)
-            mujoco.mj_setState(self.world.model, self.world.data, phys, STATE)
-            mujoco.mj_forward(self.world.model, self.world.data)
-            self._world_rng.bit_generator.state = rng_state
-            self.world.rng = self._world_rng

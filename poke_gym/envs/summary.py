@@ -1,27 +1,9 @@
 """The env's observation vector: a fixed-size float32 summary of the belief.
 
-Layout (``OBS_SIZE`` = 60 entries, every entry clipped to ``[-OBS_BOUND, OBS_BOUND]``):
-
-=========  ====================================================================================
-0:11       width ratio per parameter (interval width over the prior's; 1 = nothing learned)
-11:22      interval lower ends, normalised: ``(lo - prior_lo) / prior_width``
-22:33      interval upper ends, normalised the same way
-33:39      outer-bound support offsets along +x, -x, +y, -y, +z, -z of the marker frame, dm
-39:45      inner-bound support offsets along the same directions, dm (0 while unknown)
-45         inner volume over outer volume
-46         outer volume over the outer volume at reset
-47         observations the last experiment produced, over the per-experiment maximum
-48:51      fractions of those that were stationary, translating, rotating
-51         last experiment detected contact (0 / 1)
-52         marker displacement during the last experiment, dm
-53         marker rotation during the last experiment, rad
-54         last action over the number of actions (0 before the first)
-55         experiments done over the budget
-56         effective sample size over the particle count
-57         degeneracy flag (0 / 1)
-58         the last experiment was recentred first (0 / 1)
-59         log10 of the particle count over 4
-=========  ====================================================================================
+Its layout is :data:`LAYOUT`: named blocks of floats in order (every entry clipped to
+``[-OBS_BOUND, OBS_BOUND]``); :func:`belief_vector` assembles the blocks by name and the env
+card's observation table is rendered from the same tuple
+(:func:`poke_gym.envs.card.observation_table`). ``OBS_SLICES[name]`` indexes a block.
 """
 
 from __future__ import annotations
@@ -32,8 +14,63 @@ import numpy as np
 from numpy.typing import NDArray
 
 from poke_gym import PARAMETER_NAMES
+from poke_gym.geometry import GeometrySummary
 
-OBS_SIZE: int = 60
+
+@dataclass(frozen=True)
+class Block:
+    """One named run of the observation vector.
+
+    Attributes
+    ----------
+    name : key of the block (``OBS_SLICES``).
+    size : number of floats.
+    meaning : what the floats are (one line of the env card).
+    units : their units (``-`` dimensionless, ``dm`` decimetres, ``rad``, ``0 / 1`` a flag).
+    """
+
+    name: str
+    size: int
+    meaning: str
+    units: str
+
+
+_N = len(PARAMETER_NAMES)
+LAYOUT: tuple[Block, ...] = (
+    Block("width_ratios", _N, "interval width over the prior's, per parameter (1: nothing "
+          "learned)", "-"),
+    Block("lower", _N, "interval lower ends, normalised: (lo - prior lo) / prior width", "-"),
+    Block("upper", _N, "interval upper ends, normalised the same way", "-"),
+    Block("outer_offsets", 6, "outer bound's support along +x, -x, +y, -y, +z, -z (marker "
+          "frame)", "dm"),
+    Block("inner_offsets", 6, "inner hull's support along the same axes (0 while unknown)", "dm"),
+    Block("inner_over_outer", 1, "inner volume over outer volume", "-"),
+    Block("outer_over_reset", 1, "outer volume over the outer volume at reset", "-"),
+    Block("observations", 1, "observations of the last experiment over the per-experiment "
+          "maximum", "-"),
+    Block("motions", 3, "fractions of those that were stationary, translating, rotating", "-"),
+    Block("contact", 1, "the last experiment detected contact", "0 / 1"),
+    Block("displacement", 1, "marker displacement during the last experiment", "dm"),
+    Block("rotation", 1, "marker rotation during the last experiment", "rad"),
+    Block("last_action", 1, "(last action + 1) over the number of actions (0 before the "
+          "first)", "-"),
+    Block("progress", 1, "experiments done over the budget", "-"),
+    Block("ess", 1, "effective sample size over the particle count", "-"),
+    Block("degenerate", 1, "the filter's degeneracy flag", "0 / 1"),
+    Block("recentred", 1, "the last experiment was recentred first", "0 / 1"),
+    Block("particles", 1, "log10 of the particle count over 4", "-"),
+)
+"""The observation's blocks, in order (parameters in ``PARAMETER_NAMES`` order)."""
+
+
+def _slices(layout: tuple[Block, ...]) -> dict[str, slice]:
+    ends = np.cumsum([b.size for b in layout])
+    return {b.name: slice(int(e) - b.size, int(e)) for b, e in zip(layout, ends, strict=True)}
+
+
+OBS_SLICES: dict[str, slice] = _slices(LAYOUT)
+"""Index range of each block of :data:`LAYOUT`."""
+OBS_SIZE: int = sum(b.size for b in LAYOUT)
 """Length of the observation vector."""
 OBS_BOUND: float = 10.0
 """Every entry is clipped to [-OBS_BOUND, OBS_BOUND]."""
@@ -88,7 +125,7 @@ def axis_offsets(directions: NDArray[np.float64], offsets: NDArray[np.float64]
 def belief_vector(
     intervals: NDArray[np.float64],
     support: NDArray[np.float64],
-    geometry: dict[str, object],
+    geometry: GeometrySummary,
     directions: NDArray[np.float64],
     outer_volume0: float,
     outcome: Outcome,
@@ -98,13 +135,13 @@ def belief_vector(
     degenerate: bool,
     n_particles: int,
 ) -> NDArray[np.float32]:
-    """Assemble the observation vector (layout in the module docstring).
+    """Assemble the observation vector (blocks of :data:`LAYOUT`).
 
     Parameters
     ----------
     intervals : (11, 2) credal intervals, ``PARAMETER_NAMES`` order, physical units.
     support : (11, 2) the prior's range of each parameter, same units.
-    geometry : ``GeometryBounds.summary()`` (volumes m^3, offsets m).
+    geometry : the bounds' summary (``GeometryBounds.summary()``; volumes m^3, offsets m).
     directions : (d, 3) the bounds' unit directions, marker frame.
     outer_volume0 : outer volume at reset, m^3 (> 0).
     outcome : the last experiment's outcome.
@@ -125,31 +162,36 @@ def belief_vector(
     """
     iv = np.asarray(intervals, dtype=np.float64)
     sup = np.asarray(support, dtype=np.float64)
-    n = len(PARAMETER_NAMES)
-    if iv.shape != (n, 2) or sup.shape != (n, 2):
-        raise ValueError(f"belief_vector: intervals and support must be ({n}, 2)")
+    if iv.shape != (_N, 2) or sup.shape != (_N, 2):
+        raise ValueError(f"belief_vector: intervals and support must be ({_N}, 2)")
     if not (np.all(np.isfinite(iv)) and np.all(np.isfinite(sup))):
         raise ValueError("belief_vector: intervals or support contain NaN or inf")
     width = np.maximum(sup[:, 1] - sup[:, 0], 1e-300)
-    outer_v = float(geometry["outer_volume"])  # type: ignore[arg-type]
-    inner_v = float(geometry["inner_volume"])  # type: ignore[arg-type]
-    outer = axis_offsets(directions, np.asarray(geometry["outer_offsets"]))
-    inner = axis_offsets(directions, np.asarray(geometry["inner_offsets"]))
-    cases = [outcome.motions.count(c) / max(outcome.n_observations, 1) for c in _CASES]
-    parts = [
-        (iv[:, 1] - iv[:, 0]) / width,
-        (iv[:, 0] - sup[:, 0]) / width,
-        (iv[:, 1] - sup[:, 0]) / width,
-        10.0 * outer,
-        10.0 * inner,
-        [inner_v / outer_v if outer_v > 0 else 0.0, outer_v / max(outer_volume0, 1e-300)],
-        [outcome.n_observations / max(outcome.max_observations, 1)],
-        cases,
-        [float(outcome.contact), 10.0 * outcome.displacement, outcome.rotation,
-         (outcome.action + 1) / max(n_actions, 1), step_fraction, ess_fraction,
-         float(degenerate), float(outcome.recentred), np.log10(max(n_particles, 1)) / 4.0],
-    ]
-    vec = np.concatenate([np.asarray(p, dtype=np.float64).ravel() for p in parts])
+    outer_v, inner_v = float(geometry.outer_volume), float(geometry.inner_volume)
+    blocks = {
+        "width_ratios": (iv[:, 1] - iv[:, 0]) / width,
+        "lower": (iv[:, 0] - sup[:, 0]) / width,
+        "upper": (iv[:, 1] - sup[:, 0]) / width,
+        "outer_offsets": 10.0 * axis_offsets(directions, np.asarray(geometry.outer_offsets)),
+        "inner_offsets": 10.0 * axis_offsets(directions, np.asarray(geometry.inner_offsets)),
+        "inner_over_outer": inner_v / outer_v if outer_v > 0 else 0.0,
+        "outer_over_reset": outer_v / max(outer_volume0, 1e-300),
+        "observations": outcome.n_observations / max(outcome.max_observations, 1),
+        "motions": [outcome.motions.count(c) / max(outcome.n_observations, 1) for c in _CASES],
+        "contact": float(outcome.contact),
+        "displacement": 10.0 * outcome.displacement,
+        "rotation": outcome.rotation,
+        "last_action": (outcome.action + 1) / max(n_actions, 1),
+        "progress": step_fraction,
+        "ess": ess_fraction,
+        "degenerate": float(degenerate),
+        "recentred": float(outcome.recentred),
+        "particles": np.log10(max(n_particles, 1)) / 4.0,
+    }
+    parts = [np.asarray(blocks[b.name], dtype=np.float64).ravel() for b in LAYOUT]
+    if [len(p) for p in parts] != [b.size for b in LAYOUT]:
+        raise ValueError("belief_vector: a block does not have its layout's size")
+    vec = np.concatenate(parts)
     if vec.shape != (OBS_SIZE,) or not np.all(np.isfinite(vec)):
         raise ValueError("belief_vector: the summary is not finite")
     return np.clip(vec, -OBS_BOUND, OBS_BOUND).astype(np.float32)

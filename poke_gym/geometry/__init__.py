@@ -5,12 +5,13 @@ of provably valid half-spaces (outer: workspace, table, silhouettes, free space)
 summarised by support offsets over ``support_directions()``.
 """
 
-from poke_gym.geometry.bounds import GeometryBounds
+from poke_gym.geometry.bounds import GeometryBounds, GeometrySummary
 from poke_gym.geometry.directions import support_directions
 from poke_gym.geometry.silhouette import top_silhouette_halfspaces, view_silhouette_halfspaces
 
 __all__ = [
     "GeometryBounds",
+    "GeometrySummary",
     "support_directions",
     "top_silhouette_halfspaces",
     "view_silhouette_halfspaces",

@@ -14,6 +14,8 @@ measurements accept ``pose=(R, p)``, the bounds frame's pose in the world at the
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.spatial import ConvexHull
@@ -74,6 +76,29 @@ def _points(name: str, x: ArrayLike) -> NDArray[np.float64]:
     if a.ndim != 2 or a.shape[1] != 3 or not np.all(np.isfinite(a)):
         raise ValueError(f"{name}: expected finite (n, 3) points, got shape {np.shape(x)}")
     return a
+
+
+@dataclass(frozen=True)
+class GeometrySummary:
+    """The numbers of a :class:`GeometryBounds` at one time (bounds frame, SI units).
+
+    Attributes
+    ----------
+    inner_volume : volume of the inner hull, m^3 (0 while it is flat).
+    outer_volume : volume of the outer bound, m^3.
+    inner_offsets : (n_dirs,) support of the inner hull along ``directions``, m (-inf with no
+        points).
+    outer_offsets : (n_dirs,) support of the outer bound along ``directions``, m.
+    com_box : (lo (3,), hi (3,)) axis-aligned box of the outer bound, m.
+    inconsistencies : measurements that contradicted the bounds so far.
+    """
+
+    inner_volume: float
+    outer_volume: float
+    inner_offsets: NDArray[np.float64]
+    outer_offsets: NDArray[np.float64]
+    com_box: tuple[NDArray[np.float64], NDArray[np.float64]]
+    inconsistencies: int
 
 
 class GeometryBounds:
@@ -390,17 +415,13 @@ class GeometryBounds:
         band = slab_points(world, edges, np.array([0.0, 0.0, -1.0]), -z_tol - _SLACK)
         return dilate_polygon(convex_polygon(band[:, :2]), pad)
 
-    def summary(self) -> dict[str, object]:
-        """Plain-data summary: volumes, offsets, COM box, inconsistency count."""
+    def summary(self) -> GeometrySummary:
+        """The bounds' current numbers (see :class:`GeometrySummary`)."""
         lo, hi = self.com_box()
-        return {
-            "inner_volume": self.inner_volume(),
-            "outer_volume": self.outer_volume(),
-            "inner_offsets": self.inner_offsets(),
-            "outer_offsets": self.outer_offsets(),
-            "com_box": (lo, hi),
-            "inconsistencies": self.inconsistencies,
-        }
+        return GeometrySummary(inner_volume=self.inner_volume(), outer_volume=self.outer_volume(),
+                               inner_offsets=self.inner_offsets(),
+                               outer_offsets=self.outer_offsets(), com_box=(lo, hi),
+                               inconsistencies=int(self.inconsistencies))
 
 
 def _merge_duplicates(normals: NDArray[np.float64], offsets: NDArray[np.float64]

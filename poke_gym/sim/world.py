@@ -11,6 +11,10 @@ Typical use (the env composes exactly this)::
 
 from __future__ import annotations
 
+import copy
+import os
+from typing import Any
+
 import mujoco
 import numpy as np
 from numpy.typing import NDArray
@@ -27,6 +31,8 @@ from poke_gym.sim.shapes import to_marker_frame, yaw_quat
 from poke_gym.sim.truth import object_truth
 
 STATE_SPEC = mujoco.mjtState.mjSTATE_FULLPHYSICS
+STATE_ALL = mujoco.mjtState.mjSTATE_INTEGRATION
+"""Everything the integrator reads (``copy`` and pickling keep it)."""
 
 
 class PokeWorld:
@@ -34,7 +40,7 @@ class PokeWorld:
 
     Parameters
     ----------
-    obj : the object, or an MJCF ``<body>`` fragment string (validated by
+    obj : the object, or MJCF text or a path to an MJCF file (loaded and validated by
         :func:`poke_gym.sim.mjcf.object_from_mjcf`).
     rng : random generator for the first reset and the sensor noise.
     noise : sensor noise; default ``SensorNoise()``.
@@ -50,15 +56,21 @@ class PokeWorld:
     behaviours : the behaviour library (list of :class:`Behaviour`).
     """
 
-    def __init__(self, obj: ObjectSpec | str, rng: np.random.Generator,
+    def __init__(self, obj: ObjectSpec | str | os.PathLike[str], rng: np.random.Generator,
                  noise: SensorNoise | None = None, config: SceneConfig | None = None,
                  motion: Motion | None = None, recentre_radius: float = 0.1) -> None:
         if not isinstance(rng, np.random.Generator):
             raise ValueError("PokeWorld: rng must be a numpy.random.Generator")
-        self.config = config or SceneConfig()
-        self.obj = object_from_mjcf(obj, self.config) if isinstance(obj, str) else obj
-        self.noise = noise or SensorNoise()
-        self.motion = motion or Motion()
+        config = config or SceneConfig()
+        if not isinstance(obj, ObjectSpec):
+            obj = object_from_mjcf(obj, config)
+        self._build(obj, noise or SensorNoise(), config, motion or Motion(), recentre_radius)
+        self.reset(rng)
+
+    def _build(self, obj: ObjectSpec, noise: SensorNoise, config: SceneConfig, motion: Motion,
+               recentre_radius: float) -> None:
+        """Set the settings and compile the scene (no state: ``reset`` or ``mj_setState``)."""
+        self.obj, self.noise, self.config, self.motion = obj, noise, config, motion
         self.recentre_radius = recentre_radius
         self.spec = build_spec(self.obj, self.config)
         self.model = self.spec.compile()
@@ -66,7 +78,57 @@ class PokeWorld:
         self.index = SceneIndex.of(self.model)
         self.behaviours: list[Behaviour] = behaviour_library()
         self._renderer: mujoco.Renderer | None = None
-        self.reset(rng)
+
+    # --- copies and pickles ----------------------------------------------------------------
+    def copy(self, model: mujoco.MjModel | None = None) -> PokeWorld:
+        """An independent world in this one's state.
+
+        The copy has its own model (a copy of this one's, or ``model``), its own data in this
+        world's integration state (``mjSTATE_INTEGRATION``: time, positions, velocities,
+        controls, warm start...) and a copy of the random generator (running the copy does
+        not advance this world's stream); the object, settings, scene index and behaviour
+        library are shared (never modified).
+
+        Parameters
+        ----------
+        model : a model of the same scene to use instead of a copy of this one's (e.g. with a
+            particle's parameters set); taken as it is, not copied.
+
+        Returns
+        -------
+        PokeWorld
+        """
+        clone = object.__new__(PokeWorld)
+        clone.obj, clone.noise, clone.config = self.obj, self.noise, self.config
+        clone.motion, clone.recentre_radius = self.motion, self.recentre_radius
+        clone.spec, clone.index, clone.behaviours = self.spec, self.index, self.behaviours
+        clone._renderer = None
+        clone.model = copy.copy(self.model) if model is None else model
+        clone.data = mujoco.MjData(clone.model)
+        clone._set_state(self._integration_state())
+        clone.rng = copy.deepcopy(self.rng)
+        return clone
+
+    def _integration_state(self) -> NDArray[np.float64]:
+        out = np.empty(mujoco.mj_stateSize(self.model, STATE_ALL))
+        mujoco.mj_getState(self.model, self.data, out, STATE_ALL)
+        return out
+
+    def _set_state(self, state: NDArray[np.float64]) -> None:
+        mujoco.mj_setState(self.model, self.data, state, STATE_ALL)
+        mujoco.mj_forward(self.model, self.data)
+
+    def __getstate__(self) -> dict[str, Any]:
+        """The object, settings, generator and integration state (the scene is recompiled)."""
+        return {"obj": self.obj, "noise": self.noise, "config": self.config,
+                "motion": self.motion, "recentre_radius": self.recentre_radius,
+                "rng": self.rng, "state": self._integration_state()}
+
+    def __setstate__(self, state: dict[str, Any]) -> None:
+        self._build(state["obj"], state["noise"], state["config"], state["motion"],
+                    state["recentre_radius"])
+        self.rng = state["rng"]
+        self._set_state(state["state"])
 
     # --- state ---------------------------------------------------------------------------
     @property
