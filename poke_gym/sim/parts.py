@@ -2,7 +2,9 @@
 
 An :class:`ObjectSpec` is a list of primitive :class:`Part` s expressed in the object's
 *marker frame* (the tracked frame, which is also the MuJoCo body frame), one table friction
-coefficient and the orientation in which the object rests on the table. The generator
+coefficient, the orientation in which the object rests on the table and, for an object whose
+mass properties MuJoCo is not to compute from the parts (a user's mesh object), its
+:class:`Inertial`. The generator
 (:mod:`poke_gym.sim.objects`) and the MJCF loader (:mod:`poke_gym.sim.mjcf`) both produce
 this; the scene builder (:mod:`poke_gym.sim.scene`) turns it into MjSpec geoms. Ground truth
 never comes from here: it is read back from the compiled model (:mod:`poke_gym.sim.truth`).
@@ -75,6 +77,40 @@ class Part:
 
 
 @dataclass(frozen=True)
+class Inertial:
+    """Mass properties of an object, marker frame, as MuJoCo stores a body's.
+
+    Attributes
+    ----------
+    mass : kg (> 0).
+    com : (3,) centre of mass, marker frame, m.
+    moments : (3,) principal moments of inertia about the COM, kg m^2 (> 0).
+    axes : (4,) orientation of the principal axes in the marker frame, unit quaternion
+        (w, x, y, z).
+    """
+
+    mass: float
+    com: NDArray[np.float64]
+    moments: NDArray[np.float64]
+    axes: NDArray[np.float64]
+
+    def __post_init__(self) -> None:
+        put = object.__setattr__
+        if not (np.isfinite(self.mass) and self.mass > 0.0):
+            raise ValueError(f"Inertial.mass: must be a positive finite number, got {self.mass}")
+        put(self, "mass", float(self.mass))
+        put(self, "com", _array("Inertial.com", self.com, (3,)))
+        moments = _array("Inertial.moments", self.moments, (3,))
+        if not np.all(moments > 0.0):
+            raise ValueError(f"Inertial.moments: must be positive, got {moments}")
+        put(self, "moments", moments)
+        q = _array("Inertial.axes", self.axes, (4,))
+        if abs(np.linalg.norm(q) - 1.0) > 1e-6:
+            raise ValueError("Inertial.axes: not a unit quaternion")
+        put(self, "axes", q)
+
+
+@dataclass(frozen=True)
 class ObjectSpec:
     """An unknown object: parts in the marker frame, table friction and resting orientation.
 
@@ -86,6 +122,9 @@ class ObjectSpec:
         table, before a random yaw about world z is applied, unit quaternion (w, x, y, z).
     family : name of the generator family ("box", "cylinder", "prism", "composite", "mjcf").
     name : a label for logs.
+    inertial : the object's mass properties, or None for MuJoCo to compute them from the
+        parts' masses and shapes. When given, the body carries it as an explicit inertial and
+        the parts' masses are not used (they may be 0).
     """
 
     parts: tuple[Part, ...]
@@ -93,6 +132,7 @@ class ObjectSpec:
     rest_quat: NDArray[np.float64] = field(default_factory=lambda: np.array([1.0, 0, 0, 0]))
     family: str = "custom"
     name: str = "object"
+    inertial: Inertial | None = None
 
     def __post_init__(self) -> None:
         put = object.__setattr__
@@ -111,4 +151,6 @@ class ObjectSpec:
     @property
     def mass(self) -> float:
         """Total mass, kg (the input value; truth is read from the compiled model)."""
+        if self.inertial is not None:
+            return self.inertial.mass
         return float(sum(p.mass for p in self.parts))

@@ -9,7 +9,8 @@ Layout of the compiled model (use the name lookups, not the numbers):
   driven by position actuators ``act_x, act_y, act_z`` whose force is limited to
   ``+-f_max`` per axis; high friction ``tip_friction``.
 - body ``object``: free joint ``object_free``; its frame is the marker frame (site ``marker``
-  at its origin); geoms ``object_g0 ...`` with the parts' masses.
+  at its origin); geoms ``object_g0 ...`` with the parts' masses, or the object's explicit
+  ``inertial`` when it has one.
 
 Contact settings (DESIGN section 2; measured in docs/sim.md): elliptic friction cones,
 ``impratio`` and no-slip iterations so a stationary object does not creep and a sliding one
@@ -160,6 +161,12 @@ def build_spec(obj: ObjectSpec, config: SceneConfig | None = None) -> mujoco.MjS
     body = wb.add_body(name="object", pos=pos, quat=quat)
     body.add_freejoint(name="object_free")
     body.add_site(name="marker", size=[0.004, 0, 0], rgba=[0.1, 0.6, 0.1, 1])
+    if obj.inertial is not None:
+        body.explicitinertial = True
+        body.mass = obj.inertial.mass
+        body.ipos = obj.inertial.com
+        body.iquat = obj.inertial.axes
+        body.inertia = obj.inertial.moments
     for i, part in enumerate(obj.parts):
         kwargs = {}
         if part.kind == "mesh":
