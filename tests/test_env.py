@@ -40,13 +40,17 @@ def _rollout(env, seed, actions):
     return out
 
 
-def test_registration_both_ways():
-    code = ("import gymnasium\n"
-            "env = gymnasium.make('poke_gym:UnknownObjectPoke-v0', n_particles=16)\n"
-            "print(type(env.unwrapped).__name__)\n")
+def _fresh_python(code: str) -> str:
+    """What ``code`` prints in a new interpreter (nothing imported yet)."""
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True)
-    assert out.stdout.strip() == "UnknownObjectPokeEnv"
+    return out.stdout.strip()
+
+
+def test_registration_both_ways():
+    assert _fresh_python("import gymnasium\n"
+                         "env = gymnasium.make('poke_gym:UnknownObjectPoke-v0', n_particles=16)\n"
+                         "print(type(env.unwrapped).__name__)") == "UnknownObjectPokeEnv"
     env = gymnasium.make("UnknownObjectPoke-v0", **SMALL)  # poke_gym imported above
     assert isinstance(env.unwrapped, UnknownObjectPokeEnv)
     spec = gymnasium.spec("UnknownObjectPoke-v0")
@@ -56,12 +60,10 @@ def test_registration_both_ways():
 
 
 def test_importing_poke_gym_registers_without_mujoco():
-    code = ("import sys, poke_gym, gymnasium\n"
-            "assert 'mujoco' not in sys.modules and 'torch' not in sys.modules\n"
-            "print(gymnasium.spec('UnknownObjectPoke-v0').entry_point)\n")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True)
-    assert out.stdout.strip() == "poke_gym.envs.poke_v0:UnknownObjectPokeEnv"
+    assert _fresh_python("import sys, poke_gym, gymnasium\n"
+                         "assert 'mujoco' not in sys.modules and 'torch' not in sys.modules\n"
+                         "print(gymnasium.spec('UnknownObjectPoke-v0').entry_point)"
+                         ) == "poke_gym.envs.poke_v0:UnknownObjectPokeEnv"
 
 
 def _episode_length(env, action=46):
