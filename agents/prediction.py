@@ -19,9 +19,9 @@ behaviour, the planner simulates only the push part of the behaviour (DESIGN.md 
    point from ``mj_forward``, the footprint from the env's outer geometry bound, the env's
    covariances) if the motion case is one the env uses;
 5. the belief after the predicted observations is the current belief re-weighted by their
-   profile likelihoods (no resampling, no moves): the credal intervals are recomputed as the
-   likelihood rule computes them (the range of a likelihood region, padded by the filter's
-   margin with the re-weighted spread) and reported as width ratios.
+   profile likelihoods, no resampling, no moves (the filter's what-if,
+   ``BoundedParticleFilter.what_if``): its credal intervals come from the filter's own code
+   for the env's update rule and are reported as width ratios.
 
 :class:`PredictivePlanner` is the planners' shared base: predictions -> utilities ->
 possibility expectation bounds -> the subclass's pick.
@@ -54,11 +54,8 @@ from scipy.stats import chi2
 
 from agents.base import Agent
 from poke_gym.belief.credal import possibility_expectation_bounds
-from poke_gym.belief.evidence import compute_evidence, hull_generators
-from poke_gym.belief.filter import WEAK_PARAMETERS
-from poke_gym.belief.likelihood_rule import LikelihoodRule, spacing_margin, wilks_region
 from poke_gym.belief.observation import Observation
-from poke_gym.belief.rules_base import weighted_std
+from poke_gym.belief.state import scored_subset
 from poke_gym.envs.experiment import (
     enclosing_polygon,
     model_error_split,
@@ -76,8 +73,6 @@ __all__ = [
     "GainTable",
     "PredictionConfig",
     "PredictivePlanner",
-    "BeliefView",
-    "belief_view",
     "hypothetical_ratios",
     "PushPredictions",
     "plan_push",
@@ -86,7 +81,7 @@ __all__ = [
     "representatives",
     "rest_pool",
     "resting_mask",
-    "scored_subset",
+    "scored_particles",
     "simulate_exact",
 ]
 
@@ -108,7 +103,7 @@ class PredictionConfig:
         (0, 1] (a shorter horizon: the observations come from the first part of the push;
         0.8 of a slide reaches 0.10 s into its acceleration).
     max_particles : belief particles scored in the hypothetical update: the likelihood
-        region (with room, see :func:`scored_subset`), thinned evenly in likelihood order.
+        region (with room, see :func:`scored_particles`), thinned evenly in likelihood order.
     half_window : half width of the averaging window around each instant, steps.
     behaviours : the behaviours predicted (a cheap screening), None for all; the others
         are predicted to teach nothing.
@@ -323,153 +318,46 @@ def _contour(log_lik: NDArray[np.float64]) -> NDArray[np.float64]:
 
 
 # ------------------------------------------------------------------ belief after data
-def _ev_args(belief: Any) -> tuple[float, float]:
-    return float(belief.options["jitter"]), float(np.linalg.norm(belief.prior.half_width))
+def scored_particles(belief: Any, level: float, max_particles: int) -> NDArray[np.intp] | None:
+    """The particles a decision's what-ifs score: those within the rule's ``scoring_room``
+    of the best (particles far below it stay outside its set after more data unless the
+    best ones lose a lot), thinned to ``max_particles``
+    (:func:`poke_gym.belief.state.scored_subset`); None (every particle) for a rule without
+    a room."""
+    room = belief.rule.scoring_room(level)
+    return None if room is None else scored_subset(belief.log_lik, max_particles, room)
 
 
-@dataclass(frozen=True)
-class BeliefView:
-    """The part of a belief a hypothetical update scores (read once per decision).
+def hypothetical_ratios(belief: Any, observations: list[Observation], level: float = 0.95,
+                        scored: NDArray[np.intp] | None = None) -> NDArray[np.float64]:
+    """Width ratios and spread of the belief re-weighted by extra observations (no moves).
 
-    Attributes
-    ----------
-    z : (s, 11) coordinates of the scored particles.
-    theta : (s, 11) their physical parameters.
-    log_lik : (s,) their cumulative log-likelihoods.
-    subset : (s,) their indices among all particles.
-    theta_all : (n, 11) physical parameters of all particles (for the spread).
-    pad_factor : the filter's ``pad_factor`` (multiplier of the rule's margin).
-    edge_gaps, edge_factor, sd_floor : the rule's margin (``LikelihoodRule.margin``: per
-        side the larger of ``edge_factor`` times the ``edge_spacing`` of the region's
-        particles over ``edge_gaps`` gaps and ``sd_floor`` (11,) population standard
-        deviations, larger for the weakly identified inertia terms).
-    support : (11, 2) the prior's range of each parameter.
-    n_history : observations already in the belief.
-    jitter, length : the filter's evidence arguments.
-    region_extra : room added to the Wilks threshold (the rule's larger region), in
-        ``-2 log`` likelihood-ratio units.
-    min_region : smallest region size.
-    resolution : the filter's ``hull_resolution`` (the hulls of the hypothetical
-        observations are built like the filter's).
-    """
-
-    z: NDArray[np.float64]
-    theta: NDArray[np.float64]
-    log_lik: NDArray[np.float64]
-    subset: NDArray[np.intp]
-    theta_all: NDArray[np.float64]
-    pad_factor: float
-    edge_gaps: int
-    edge_factor: float
-    sd_floor: NDArray[np.float64]
-    support: NDArray[np.float64]
-    n_history: int
-    jitter: float
-    length: float
-    region_extra: float
-    min_region: int
-    resolution: int
-
-
-def scored_subset(log_lik: NDArray[np.float64], max_particles: int, room: float
-                  ) -> NDArray[np.intp]:
-    """Particles worth scoring: those with ``l >= l_max - room``, thinned to at most
-    ``max_particles`` evenly in likelihood order (the best one always kept).
+    The filter's what-if (``BoundedParticleFilter.what_if``): the particles keep their
+    places; each scored one's cumulative log-likelihood gains the profile log-likelihood of
+    every new observation; the intervals come from the filter's own code
+    (``BeliefState.interval_array``), with the population weighted by the gain alone
+    (``placement_weights=False``: the SMC placement weights are left out; every particle not
+    scored is given the smallest gain of the scored ones). With every particle scored, no
+    new observation and equal SMC weights these are the filter's own ratios (tested);
+    thinned to ``max_particles`` they are not (measured narrower on every parameter for two
+    beliefs, com_z 0.49 against 0.63), and planners compare them across behaviours,
+    ``GainTable.current`` included.
 
     Parameters
     ----------
-    log_lik : (n,) cumulative log-likelihoods.
-    max_particles : largest subset.
-    room : log-likelihood room below the best particle (>= 0).
-
-    Returns
-    -------
-    (s,) sorted indices, ``1 <= s <= max_particles``.
-    """
-    ll = np.asarray(log_lik, dtype=np.float64)
-    order = np.argsort(-ll, kind="stable")
-    keep = order[ll[order] >= ll[order[0]] - room]
-    if keep.size < min(16, ll.size):
-        keep = order[:min(16, ll.size)]
-    if keep.size > max_particles:
-        keep = keep[np.round(np.linspace(0, keep.size - 1, max_particles)).astype(int)]
-    return np.sort(keep)
-
-
-def belief_view(belief: Any, level: float = 0.95, max_particles: int = 64) -> BeliefView:
-    """Read what :func:`hypothetical_ratios` needs from a ``BoundedParticleFilter``.
-
-    The scored particles are those within twice the rule's likelihood-region threshold of the
-    best (particles far below it stay outside the region after more data unless the best
-    ones lose a lot), thinned to ``max_particles``.
-    """
-    rule = belief.rule if isinstance(belief.rule, LikelihoodRule) else LikelihoodRule()
-    dof = rule.region_dof
-    extra = float(chi2.ppf(level, df=dof) - chi2.ppf(level, df=1)) + rule.slack
-    ll, theta = belief.log_lik, belief.particles
-    sub = scored_subset(ll, max_particles, float(chi2.ppf(level, df=dof)))
-    jitter, length = _ev_args(belief)
-    return BeliefView(z=belief.coordinates[sub], theta=theta[sub], log_lik=ll[sub], subset=sub,
-                      theta_all=theta, pad_factor=float(belief.options["pad_factor"]),
-                      edge_gaps=rule.edge_gaps, edge_factor=rule.edge_factor,
-                      sd_floor=rule.sd_floors(theta.shape[1], WEAK_PARAMETERS),
-                      support=belief.prior.support(), n_history=len(belief.history),
-                      jitter=jitter, length=length, region_extra=extra,
-                      min_region=rule.min_region,
-                      resolution=int(belief.options["hull_resolution"]))
-
-
-def hypothetical_ratios(view: BeliefView, observations: list[Observation],
-                        level: float = 0.95, spread: bool = False) -> NDArray[np.float64]:
-    """Width ratios of the belief re-weighted by extra observations (no moves).
-
-    The particles keep their places; each one's cumulative log-likelihood gains the profile
-    log-likelihood of every new observation; the intervals are the range of the likelihood
-    region (as the likelihood rule computes it), padded by the rule's margin
-    (``likelihood_rule.spacing_margin``) and clipped to the prior's support: ``pad_factor``
-    times the larger of ``edge_factor`` times the edge spacing of the region's scored
-    particles and ``sd_floor`` times the standard deviation of all particles weighted by
-    their likelihood gain (the population after resampling; the particles not scored are
-    given the smallest gain of the scored ones). With every particle scored and no new
-    observation these are the filter's own ratios (tested); thinned to ``max_particles``
-    they are not (measured narrower on every parameter for two beliefs, com_z 0.49 against
-    0.63), and planners compare them across behaviours, ``GainTable.current`` included.
-
-    Parameters
-    ----------
-    view : the belief (:func:`belief_view`).
+    belief : the env's ``BoundedParticleFilter`` (read only).
     observations : the hypothetical observations (may be empty).
     level : credibility level.
-    spread : also return the weighted standard deviations over the prior's width.
+    scored : the scored particles (:func:`scored_particles`), None for all.
 
     Returns
     -------
-    (11,) width ratios (interval width over the prior's), ``PARAMETER_NAMES`` order; with
-    ``spread`` a (2, 11) array: the ratios, then the weighted standard deviation of every
-    parameter over the prior's width (the one-sigma extent of the re-weighted cloud).
+    (2, 11): the width ratios (interval width over the prior's), then the weighted standard
+    deviation of every parameter over the prior's width (the one-sigma extent of the
+    re-weighted cloud), ``PARAMETER_NAMES`` order.
     """
-    gain = np.zeros(view.log_lik.size)
-    for t, obs in enumerate(observations):
-        ev = compute_evidence(obs, view.z, view.n_history + t, view.jitter, view.length,
-                              generators=hull_generators(obs, resolution=view.resolution))
-        gain = gain + ev.log_lik_max
-    ll = view.log_lik + gain
-    full = np.full(view.theta_all.shape[0], gain.min())
-    full[view.subset] = gain
-    w = np.exp(full - full.max())
-    w /= w.sum()
-    std = weighted_std(view.theta_all, w)
-    mask = wilks_region(ll, level, view.min_region, view.region_extra)
-    inside = view.theta[mask]
-    pad = view.pad_factor * spacing_margin(inside, std, view.edge_gaps, view.edge_factor,
-                                           view.sd_floor)
-    sup = view.support
-    lo = np.clip(inside.min(axis=0) - pad[:, 0], sup[:, 0], sup[:, 1])
-    hi = np.clip(inside.max(axis=0) + pad[:, 1], sup[:, 0], sup[:, 1])
-    ratios = (hi - lo) / (sup[:, 1] - sup[:, 0])
-    if spread:
-        return np.stack([ratios, std / (sup[:, 1] - sup[:, 0])])
-    return ratios
+    state = belief.what_if(observations, scored=scored, placement_weights=False)
+    return np.stack([state.width_ratio_array(level), state.spread_ratios()])
 
 
 # ------------------------------------------------------------------ scene helpers
@@ -837,8 +725,8 @@ def predict_ratios(env: Any, config: PredictionConfig | None = None,
         raise ValueError("predict_ratios: the env has not been reset (no world or filter)")
     ll, theta = belief.log_lik, belief.particles
     reps, rest_steps, rest_seconds = _choose_representatives(world, ll, theta, cfg)
-    view_b = belief_view(belief, cfg.level, cfg.max_particles)
-    current, cur_spread = hypothetical_ratios(view_b, [], cfg.level, spread=True)
+    scored = scored_particles(belief, cfg.level, cfg.max_particles)
+    current, cur_spread = hypothetical_ratios(belief, [], cfg.level, scored)
     n_b = len(world.behaviours)
     if behaviours is None:
         behaviours = list(range(n_b)) if cfg.behaviours is None else list(cfg.behaviours)
@@ -849,7 +737,7 @@ def predict_ratios(env: Any, config: PredictionConfig | None = None,
     for (b, j), obs in pred.observations.items():
         n_obs[b, j] = len(obs)
         if obs:
-            ratios[b, j], spread[b, j] = hypothetical_ratios(view_b, obs, cfg.level, True)
+            ratios[b, j], spread[b, j] = hypothetical_ratios(belief, obs, cfg.level, scored)
     return GainTable(ratios=ratios, current=current, spread=spread, current_spread=cur_spread,
                      n_obs=n_obs, representatives=reps,
                      contour=_contour(ll[reps]), rollout_steps=pred.rollout_steps + rest_steps,

@@ -28,8 +28,9 @@ from scipy.optimize import nnls
 
 from benchmarks.synthetic import exact_instant, generate, sample_object
 from poke_gym.belief import evidence
-from poke_gym.belief.evidence import compute_evidence, hull_generators
+from poke_gym.belief.evidence import compute_evidence
 from poke_gym.belief.filter import BoundedParticleFilter
+from poke_gym.belief.hull_generators import hull_generators
 from poke_gym.belief.observation import MOTION_CASES, Observation
 from poke_gym.belief.particles import Prior
 

@@ -8,8 +8,7 @@ with 32-vertex support wrench hulls in R^6 it times
 
 against a loop that builds and solves one dense piqp QP per particle (``piqp.DenseSolver``)
 in the same run, checks that the answers agree to 1e-6 relative (with an absolute floor of
-1e-9 times the problem's squared scale for near-zero distances) and prints the ratios, for
-each engine available (numba's compiled kernels, and numpy's vectorised ones).
+1e-9 times the problem's squared scale for near-zero distances) and prints the ratios.
 
 The cases imitate the filter's: stationary-object hulls (footprint corners x friction
 directions; DESIGN.md section 4) for particles scattered around a true object, and an
@@ -27,7 +26,6 @@ import numpy as np
 import piqp
 from numpy.typing import NDArray
 
-from poke_gym.belief import active_set
 from poke_gym.belief.likelihood import cone_mahalanobis, hull_mahalanobis
 
 Z_HAT = np.array([0.0, 0.0, 1.0])
@@ -206,12 +204,10 @@ def main() -> None:
     args = ap.parse_args()
     rng = np.random.default_rng(args.seed)
     cases = realistic_cases(rng, args.particles, args.directions)
-    engines = ["numba", "numpy"] if active_set.ENGINE == "numba" else ["numpy"]
     own_cov = per_particle_cov(cases, rng)
 
     def make(which: str, c: Cases):
-        def run(engine: str) -> NDArray[np.float64]:
-            active_set.ENGINE = engine
+        def run() -> NDArray[np.float64]:
             if which == "hull":
                 return hull_mahalanobis(c.vertices, c.points, c.cov)[0]
             return cone_mahalanobis(c.unit, c.points, c.cov, scale_bounds=(c.n_lo, c.n_hi))
@@ -224,16 +220,14 @@ def main() -> None:
     }
     refs = {k: piqp_loop(c, cone=cone) for k, (_, c, cone) in problems.items()}
     scale2 = {k: squared_scale(c) for k, (_, c, _) in problems.items()}
-    answers = {(k, e): run(e) for k, (run, _, _) in problems.items() for e in engines}
+    answers = {k: run() for k, (run, _, _) in problems.items()}
     # interleave the timed runs so that load from other processes hits both sides alike
     t_ref = dict.fromkeys(problems, np.inf)
-    t_fast = dict.fromkeys(answers, np.inf)
+    t_fast = dict.fromkeys(problems, np.inf)
     for _ in range(args.repeats):
         for k, (run, c, cone) in problems.items():
             t_ref[k] = min(t_ref[k], best_of(lambda c=c, cone=cone: piqp_loop(c, cone), 1))
-            for e in engines:
-                t_fast[k, e] = min(t_fast[k, e], best_of(lambda run=run, e=e: run(e), 3))
-    active_set.ENGINE = engines[0]
+            t_fast[k] = min(t_fast[k], best_of(run, 3))
 
     ref = refs["hull_mahalanobis"]
     inside = int(np.sum(ref <= 1e-9 * scale2["hull_mahalanobis"]))
@@ -242,12 +236,11 @@ def main() -> None:
           f"CPU times")
     ok = True
     for k in problems:
-        print(f"{k}: piqp loop (reference) {t_ref[k] * 1e3:.1f} ms")
-        for e in engines:
-            err = agreement(answers[k, e], refs[k], scale2[k])
-            ok &= err <= 1.0
-            print(f"    [{e}] {t_fast[k, e] * 1e3:7.2f} ms   ratio {t_ref[k] / t_fast[k, e]:6.1f}x"
-                  f"   worst |diff| / tol {err:.2e}")
+        err = agreement(answers[k], refs[k], scale2[k])
+        ok &= err <= 1.0
+        print(f"{k}: piqp loop (reference) {t_ref[k] * 1e3:.1f} ms, batched "
+              f"{t_fast[k] * 1e3:.2f} ms, ratio {t_ref[k] / t_fast[k]:.1f}x, "
+              f"worst |diff| / tol {err:.2e}")
     print(f"answers agree (|diff| <= {RTOL:g} |ref| + {FLOOR:g} scale^2)" if ok
           else "DISAGREEMENT")
     if not ok:

@@ -39,7 +39,7 @@ from tqdm import tqdm
 from benchmarks import synthetic
 from poke_gym import PARAMETER_NAMES
 from poke_gym.belief.filter import BoundedParticleFilter
-from poke_gym.belief.rules_base import available_rules
+from poke_gym.belief.rules import available_rules
 
 DEFAULT_RULE = "likelihood"
 HEADLINE: tuple[str, ...] = ("mass", "mu", "com_x", "com_y", "com_z")

@@ -7,10 +7,7 @@ import numpy as np
 import pytest
 from scipy.optimize import nnls
 
-from poke_gym.belief import active_set
-
-pytestmark = pytest.mark.skipif(not active_set.fused_available(),
-                                reason="numba not installed: no compiled solver")
+from poke_gym.belief.nearest import active_set
 
 
 def _problems(rng: np.random.Generator, n: int, m: int, inside: bool
@@ -97,10 +94,10 @@ def test_filter_moves_give_the_same_bits_with_and_without_warm_starts(monkeypatc
     cold ends with the same particles, log-likelihoods and intervals, bit for bit (the
     interior cases end on different active sets, but at d2 ~ 1e-25 that does not reach the
     log-likelihood; the others have a unique optimum)."""
-    import poke_gym.belief.filter as filter_module
+    import poke_gym.belief.maintenance as maintenance_module
     from tests.test_filter import _run
 
-    real = filter_module.profile_log_lik_warm
+    real = maintenance_module.profile_log_lik_warm
     calls = {"warm": 0}
 
     def counted(*args, start=None, **kwargs):
@@ -112,7 +109,7 @@ def test_filter_moves_give_the_same_bits_with_and_without_warm_starts(monkeypatc
 
     runs = []
     for fn in (counted, cold):
-        monkeypatch.setattr(filter_module, "profile_log_lik_warm", fn)
+        monkeypatch.setattr(maintenance_module, "profile_log_lik_warm", fn)
         _, obs, f = _run(41, 256, 6)
         for o in obs:
             f.update(o)

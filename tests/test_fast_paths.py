@@ -10,7 +10,9 @@ import numpy as np
 import pytest
 
 from poke_gym.belief import evidence as evidence_module
+from poke_gym.belief import wrench_gaussian
 from poke_gym.belief.filter import BoundedParticleFilter
+from poke_gym.belief.hull_generators import hull_generators
 from poke_gym.belief.observation import Observation
 from poke_gym.belief.particles import Prior, inertia_matrix
 from poke_gym.estimation.kinematics import fit_filters
@@ -72,14 +74,12 @@ def _dense_cov(obs: Observation, m: float, cb: np.ndarray, ib: np.ndarray,
 def test_structured_covariance_kernel_matches_the_dense_products(model):
     """The compiled covariance (sums over the Jacobians' structural non-zeros) equals the
     dense matrix products, with every covariance of the observation dense."""
-    if not evidence_module._HAVE_JIT:
-        pytest.skip("numba not installed: there is no compiled kernel")
     rng = np.random.default_rng(5)
     obs = _observation(rng, model=model)
     z = _prior().sample(64, rng)
-    g = evidence_module.gaussian_part(obs, z, 1e-2, 0.1)
+    g = wrench_gaussian.gaussian_part(obs, z, 1e-2, 0.1)
     inertia = inertia_matrix(z)
-    floor = evidence_module.jitter_floor(obs, 1e-2, 0.1)
+    floor = wrench_gaussian.jitter_floor(obs, 1e-2, 0.1)
     for k in range(z.shape[0]):
         want = _dense_cov(obs, float(np.exp(z[k, 0])), z[k, 1:4], inertia[k], floor, model)
         np.testing.assert_allclose(g.cov[k], want, rtol=1e-10, atol=1e-14 * np.abs(want).max())
@@ -93,10 +93,10 @@ def test_batched_gaussian_parts_are_the_single_calls_bit_for_bit():
     history = [_observation(rng, "stationary", False), _observation(rng),
                _observation(rng, "rotating")]
     z = _prior().sample(50, rng)
-    many = evidence_module.gaussian_parts(history, z, 1e-2, 0.1)
+    many = wrench_gaussian.gaussian_parts(history, z, 1e-2, 0.1)
     assert len(many) == len(history)
     for obs, got in zip(history, many, strict=True):
-        want = evidence_module.gaussian_part(obs, z, 1e-2, 0.1)
+        want = wrench_gaussian.gaussian_part(obs, z, 1e-2, 0.1)
         for name in ("wrench", "cov", "com", "log_norm"):
             assert getattr(got, name).tobytes() == getattr(want, name).tobytes(), name
 
@@ -104,11 +104,9 @@ def test_batched_gaussian_parts_are_the_single_calls_bit_for_bit():
 def test_the_whitener_refuses_every_non_finite_covariance():
     """_fused_cone_d2 relies on it instead of a finiteness pass over the covariances: a NaN
     or inf at any entry gives a non-zero status, and the fused path then declines."""
-    from poke_gym.belief import active_set
-    from poke_gym.belief import likelihood as lik
+    from poke_gym.belief.nearest import active_set
+    from poke_gym.belief.nearest import distance as lik
 
-    if not evidence_module._HAVE_JIT or not active_set.fused_available():
-        pytest.skip("numba not installed: there is no compiled whitener")
     rng = np.random.default_rng(7)
     base = _spd(rng, 6, 1.0) + np.eye(6)
     cases = []
@@ -123,8 +121,8 @@ def test_the_whitener_refuses_every_non_finite_covariance():
     assert np.all(status != 0)
     obs = _observation(rng)
     z = _prior().sample(4, rng)
-    g = evidence_module.gaussian_part(obs, z, 1e-2, 0.1)
-    gen = evidence_module.hull_generators(obs)
+    g = wrench_gaussian.gaussian_part(obs, z, 1e-2, 0.1)
+    gen = hull_generators(obs)
     cov = g.cov.copy()
     cov[2, 1, 4] = np.nan
     mus = np.exp(z[:, 4])
@@ -134,11 +132,10 @@ def test_the_whitener_refuses_every_non_finite_covariance():
 
 def test_features_whitened_in_one_pass_are_the_two_pass_bits():
     """The cone kernel forms and whitens each generator's wrench in registers; the two passes
-    it replaced (``_unit_wrenches_t`` into an array, then ``whiten_cone``) give the same
-    bits, overflow flag and scale."""
-    if not evidence_module._HAVE_JIT:
-        pytest.skip("numba not installed: there is no compiled kernel")
-    from poke_gym.belief import nearest_jit as nj
+    it replaced (the unit-normal wrenches into an array, ``tests.oracles.kernels_jit``, then
+    ``whiten_cone``) give the same bits, overflow flag and scale."""
+    from poke_gym.belief.nearest import cone_jit, linalg_jit
+    from tests.oracles.kernels_jit import unit_wrenches_t
 
     rng = np.random.default_rng(13)
     m = 96
@@ -149,11 +146,11 @@ def test_features_whitened_in_one_pass_are_the_two_pass_bits():
             w = np.triu(rng.standard_normal((6, 6)))
             p = rng.normal(0, 1.0, 6)
             vt = np.empty((6, m))
-            nj._unit_wrenches_t(pt, c[0], c[1], c[2], u, vt)
+            unit_wrenches_t(pt, c[0], c[1], c[2], u, vt)
             at1, t1, an1 = np.empty((6, m)), np.empty(6), np.empty(m)
             at2, t2, an2 = np.empty((6, m)), np.empty(6), np.empty(m)
-            want = nj.whiten_cone(vt, p, w, at1, t1, an1, limit)
-            got = nj._whiten_features(pt, c[0], c[1], c[2], u, p, w, at2, t2, an2, limit)
+            want = linalg_jit.whiten_cone(vt, p, w, at1, t1, an1, limit)
+            got = cone_jit._whiten_features(pt, c[0], c[1], c[2], u, p, w, at2, t2, an2, limit)
             assert got == want
             assert t2.tobytes() == t1.tobytes()
             if not want[1]:

@@ -18,11 +18,14 @@ from scipy.optimize import nnls
 from scipy.stats import chi2
 
 from poke_gym import PARAMETER_NAMES
-from poke_gym.belief.evidence import compute_evidence, hull_generators, jitter_floor
-from poke_gym.belief.filter import BoundedParticleFilter
-from poke_gym.belief.likelihood_rule import possibility_bounds
+from poke_gym.belief.evidence import compute_evidence
+from poke_gym.belief.filter import WEAK_PARAMETERS, BoundedParticleFilter
+from poke_gym.belief.hull_generators import hull_generators
 from poke_gym.belief.observation import GRAVITY, Observation
 from poke_gym.belief.particles import Prior, from_physical, to_physical
+from poke_gym.belief.rules.likelihood import LikelihoodRule, edge_spacing, possibility_bounds
+from poke_gym.belief.state import BeliefState
+from poke_gym.belief.wrench_gaussian import jitter_floor
 from poke_gym.mechanics.newton_euler import implied_table_wrench
 from poke_gym.mechanics.wrench import support_wrench_hull_batch
 
@@ -288,12 +291,20 @@ def test_model_error_widens_the_distance_but_not_the_normaliser():
         assert abs(as_noise.log_norm[0] - as_noise.log_norm[-1]) > 0.1
 
 
+def _state(rule, vals, log_lik, log_w=None, weak=None, pad_factor=1.0):
+    """A BeliefState of hand-made values (support wide enough to clip nothing)."""
+    n, p = vals.shape
+    return BeliefState(rule=rule, particles=vals, log_lik=log_lik,
+                       log_weights=np.zeros(n) if log_w is None else log_w,
+                       support=np.array([[-100.0, 100.0]] * p),
+                       weak=np.zeros(p, dtype=bool) if weak is None else weak,
+                       pad_factor=pad_factor)
+
+
 def test_edge_spacing_and_margin_against_hand_computed_values():
     """edge_spacing: the mean of the k outermost gaps of the distinct values; the likelihood
     rule's margin: the larger of edge_factor times that (over the region) and sd_floor
-    population standard deviations."""
-    from poke_gym.belief.likelihood_rule import LikelihoodRule, edge_spacing
-
+    population standard deviations; the interval: the region's range padded by it."""
     vals = np.array([[0.0, 5.0], [1.0, 5.0], [3.0, 5.0], [6.0, 5.0], [10.0, 5.0], [3.0, 5.0]])
     sp = edge_spacing(vals, k=2)
     assert sp[0] == pytest.approx([(3.0 - 0.0) / 2, (10.0 - 3.0) / 2])
@@ -302,16 +313,17 @@ def test_edge_spacing_and_margin_against_hand_computed_values():
     with pytest.raises(ValueError, match="k must be"):
         edge_spacing(vals, k=0)
     rule = LikelihoodRule(min_region=1, edge_gaps=2, edge_factor=2.0, sd_floor=0.5)
-    rule.reset(6)
-    rule.set_log_lik(np.array([0.0, 0.0, 0.0, 0.0, 0.0, -100.0]))  # the last one outside
+    state = _state(rule, vals, np.array([0.0, 0.0, 0.0, 0.0, 0.0, -100.0]))  # last: outside
     w = np.full(6, 1 / 6)
     std = np.sqrt(w @ (vals - w @ vals) ** 2)
-    got = rule.margin(vals, 0.95, w)
+    got = state.margin(0.95)
     region = edge_spacing(vals[:5], k=2)
     np.testing.assert_allclose(got, np.maximum(2.0 * region, 0.5 * std[:, None]))
     assert got[1, 0] == pytest.approx(0.0, abs=1e-12)  # a constant column: no margin
-    iv = rule.intervals(vals, 0.95, np.array([[-100.0, 100.0]] * 2), got)
+    iv = state.interval_array(0.95)
     np.testing.assert_allclose(iv[0], [0.0 - got[0, 0], 10.0 + got[0, 1]])
+    assert np.array_equal(_state(rule, vals, state.log_lik, pad_factor=2.0).margin(0.95),
+                          2.0 * got)
 
 
 def test_true_object_is_consistent_with_its_pushes():
@@ -549,7 +561,7 @@ def test_save_load_with_membership_prior_needs_the_prior(tmp_path):
     assert g.prior.com_inside is inside
 
 
-def _state(f: BoundedParticleFilter):
+def _state_of(f: BoundedParticleFilter):
     return (f.coordinates, f.log_lik, f.lower, f.upper, f.rng.bit_generator.state,
             f.intervals(), len(f.history), f.degenerate, f.diagnostics())
 
@@ -570,13 +582,14 @@ def test_failure_inside_maintenance_leaves_belief_untouched(monkeypatch, fail_at
     """An error raised mid-update (during tempering and moves, after the rule has already
     folded the observation in) or mid-recovery restores the belief exactly."""
     import poke_gym.belief.filter as filter_module
+    import poke_gym.belief.maintenance as maintenance_module
 
     _, obs, f = _run(49, 32, 3)
     f.update(obs[0])
-    before = _state(f)
-    real = filter_module.compute_evidence
-    real_profile = filter_module.profile_log_lik  # what the recovery calls
-    real_warm = filter_module.profile_log_lik_warm  # what the moves call
+    before = _state_of(f)
+    real = filter_module.compute_evidence  # what the update calls
+    real_profile = maintenance_module.profile_log_lik  # what the recovery calls
+    real_warm = maintenance_module.profile_log_lik_warm  # what the moves call
     calls = {"n": 0}
 
     def failing_with(fn):
@@ -588,19 +601,19 @@ def test_failure_inside_maintenance_leaves_belief_untouched(monkeypatch, fail_at
         return failing
 
     monkeypatch.setattr(filter_module, "compute_evidence", failing_with(real))
-    monkeypatch.setattr(filter_module, "profile_log_lik", failing_with(real_profile))
-    monkeypatch.setattr(filter_module, "profile_log_lik_warm", failing_with(real_warm))
+    monkeypatch.setattr(maintenance_module, "profile_log_lik", failing_with(real_profile))
+    monkeypatch.setattr(maintenance_module, "profile_log_lik_warm", failing_with(real_warm))
     with pytest.raises(ValueError, match="injected"):
         f.update(obs[1])
     assert calls["n"] >= fail_at  # the failure did happen inside the maintenance
-    _assert_same_state(before, _state(f))
+    _assert_same_state(before, _state_of(f))
     calls["n"] = 0
     with pytest.raises(ValueError, match="injected"):
         f.rejuvenate()
-    _assert_same_state(before, _state(f))
+    _assert_same_state(before, _state_of(f))
     monkeypatch.setattr(filter_module, "compute_evidence", real)
-    monkeypatch.setattr(filter_module, "profile_log_lik", real_profile)
-    monkeypatch.setattr(filter_module, "profile_log_lik_warm", real_warm)
+    monkeypatch.setattr(maintenance_module, "profile_log_lik", real_profile)
+    monkeypatch.setattr(maintenance_module, "profile_log_lik_warm", real_warm)
     f.update(obs[1])  # and the belief still works afterwards
     assert len(f.history) == 2
 
@@ -666,17 +679,15 @@ def test_fused_profile_likelihood_is_bit_identical_to_the_general_path(monkeypat
     so do compute_evidence's compiled vertices; with the kernel's iteration cap at 1 (no case
     certified) every case takes the general path."""
     import poke_gym.belief.evidence as evidence_module
-    import poke_gym.belief.likelihood as likelihood_module
+    import poke_gym.belief.nearest.distance as distance_module
 
-    if not evidence_module._HAVE_JIT:
-        pytest.skip("numba not installed: there is no fused kernel")
     if not certify:
-        monkeypatch.setattr(likelihood_module, "_MAX_MAJOR", 1)
+        monkeypatch.setattr(distance_module, "_MAX_MAJOR", 1)
     rng = np.random.default_rng(31)
     box = _box(rng)
     z = box.prior().sample(200, rng)
     obs = _push(box, rng, motion)
-    gen = evidence_module.hull_generators(obs)
+    gen = hull_generators(obs)
     ref = _general_path_evidence(monkeypatch, obs, z, gen)
     log_lik, d2 = evidence_module.profile_log_lik(obs, z, 1e-2, 0.1, generators=gen)
     assert np.array_equal(log_lik, ref.log_lik_max) and np.array_equal(d2, ref.d2_min)
@@ -691,17 +702,17 @@ def test_fused_profile_likelihood_is_bit_identical_to_the_general_path(monkeypat
 
 @pytest.mark.parametrize("motion", ["stationary", "translating"])
 @pytest.mark.parametrize("model", [False, True])
-def test_compiled_gaussian_part_agrees_with_implied_table_wrench(monkeypatch, motion, model):
-    """The compiled per-particle wrench, covariance and normaliser equal the numpy path
-    (``implied_table_wrench`` + ``slogdet``) to round-off, with contact-point noise and a
-    spinning, accelerating body so that every term of the covariance is exercised, with and
-    without model-error covariances."""
+def test_compiled_gaussian_part_agrees_with_implied_table_wrench(motion, model):
+    """The compiled per-particle wrench, covariance and normaliser equal numpy's
+    ``implied_table_wrench`` plus the jitter floor and ``slogdet`` (the model error in the
+    covariance, not in the normaliser) to round-off, with contact-point noise and a spinning,
+    accelerating body so that every term of the covariance is exercised, with and without
+    model-error covariances."""
     import dataclasses
 
-    import poke_gym.belief.evidence as evidence_module
+    from poke_gym.belief.particles import inertia_matrix
+    from poke_gym.belief.wrench_gaussian import gaussian_part
 
-    if not evidence_module._HAVE_JIT:
-        pytest.skip("numba not installed: there is no compiled kernel")
     rng = np.random.default_rng(41)
     box = _box(rng)
     z = box.prior().sample(300, rng)
@@ -714,13 +725,19 @@ def test_compiled_gaussian_part_agrees_with_implied_table_wrench(monkeypatch, mo
     if model:
         obs = dataclasses.replace(obs, force_model_cov=np.diag(rng.uniform(0.01, 0.1, 3)),
                                   kinematics_model_cov=np.diag(rng.uniform(0.01, 1.0, 6)))
-    fast = evidence_module.gaussian_part(obs, z, 1e-2, 0.1)
-    monkeypatch.setattr(evidence_module, "FUSED_GAUSSIAN", False)
-    slow = evidence_module.gaussian_part(obs, z, 1e-2, 0.1)
-    for name in ("wrench", "cov", "com", "log_norm"):
-        a, b = getattr(fast, name), getattr(slow, name)
+    fast = gaussian_part(obs, z, 1e-2, 0.1)
+    mass, com, inertia = np.exp(z[:, 0]), z[:, 1:4], inertia_matrix(z)
+    floor = np.diag(jitter_floor(obs, 1e-2, 0.1))
+    tw = implied_table_wrench(obs, mass, com, inertia, gravity=GRAVITY)
+    noise = implied_table_wrench(obs, mass, com, inertia, gravity=GRAVITY, model=False).cov
+    want = {"wrench": tw.wrench, "cov": tw.cov + floor, "com": tw.com,
+            "log_norm": -0.5 * np.linalg.slogdet(2 * np.pi * (noise + floor))[1]}
+    for name, b in want.items():
+        a = getattr(fast, name)
         assert np.allclose(a, b, rtol=1e-11, atol=1e-13 * np.abs(b).max()), name
     assert not np.array_equal(fast.cov, fast.cov[:1])  # particle-dependent, not broadcast
+    with pytest.raises(ValueError, match="not finite"):
+        gaussian_part(obs, np.where(np.arange(11) == 1, np.nan, z), 1e-2, 0.1)
 
 
 def test_cached_intervals_follow_every_change_of_the_belief(tmp_path, monkeypatch):
@@ -730,7 +747,9 @@ def test_cached_intervals_follow_every_change_of_the_belief(tmp_path, monkeypatc
     _, obs, f = _run(52, 32, 3)
 
     def fresh(filt, level=0.95):
-        return filt.rule.intervals(filt.particles, level, filt.prior.support(), filt._pad(level))
+        return BeliefState(rule=filt.rule, particles=filt.particles, log_lik=filt.log_lik,
+                           log_weights=filt._logw, support=filt.prior.support(),
+                           weak=WEAK_PARAMETERS, pad_factor=1.0).interval_array(level)
 
     before = f.interval_array()
     out = f.interval_array()
@@ -743,14 +762,14 @@ def test_cached_intervals_follow_every_change_of_the_belief(tmp_path, monkeypatc
     f.rejuvenate()
     assert np.array_equal(f.interval_array(), fresh(f))
     kept = f.interval_array()
-    import poke_gym.belief.filter as filter_module
+    import poke_gym.belief.maintenance as maintenance_module
 
     def failing(*args, **kwargs):
         raise ValueError("injected failure")
 
     with monkeypatch.context() as m:  # an update that fails inside its moves
-        m.setattr(filter_module, "profile_log_lik", failing)
-        m.setattr(filter_module, "profile_log_lik_warm", failing)
+        m.setattr(maintenance_module, "profile_log_lik", failing)
+        m.setattr(maintenance_module, "profile_log_lik_warm", failing)
         with pytest.raises(ValueError, match="injected"):
             f.update(obs[2])
     assert np.array_equal(f.interval_array(), kept)
@@ -760,40 +779,19 @@ def test_cached_intervals_follow_every_change_of_the_belief(tmp_path, monkeypatc
     assert np.array_equal(f.interval_array(0.5), fresh(f, 0.5))
 
 
-def test_weak_parameters_get_the_larger_floor_and_old_pickles_load():
+def test_weak_parameters_get_the_larger_floor():
     """The weak columns' margin floor is weak_sd_floor population sds (hand-computed), the
-    others' sd_floor; an Observation or LikelihoodRule pickled before the new fields
-    unpickles with their defaults (no model error; the edge margin's constants)."""
-    import pickle
-
-    from poke_gym.belief.evidence import check_observation
-    from poke_gym.belief.filter import WEAK_PARAMETERS
-    from poke_gym.belief.likelihood_rule import LikelihoodRule
-
+    others' sd_floor; the population's weights are the normalised SMC weights."""
     rng = np.random.default_rng(8)
     vals = rng.normal(size=(40, 11)) * np.linspace(1.0, 3.0, 11)
-    w = rng.uniform(0.5, 1.5, 40)
-    w /= w.sum()
+    log_w = np.log(rng.uniform(0.5, 1.5, 40))
+    w = np.exp(log_w) / np.exp(log_w).sum()
     std = np.sqrt(w @ (vals - w @ vals) ** 2)
     rule = LikelihoodRule(edge_factor=0.0)  # the floors alone
-    rule.reset(40)
-    got = rule.margin(vals, 0.95, w, WEAK_PARAMETERS)
+    got = _state(rule, vals, np.zeros(40), log_w, WEAK_PARAMETERS).margin(0.95)
     want = np.where(WEAK_PARAMETERS, 3.0, 0.5) * std
     np.testing.assert_allclose(got, np.stack([want, want], axis=1), rtol=1e-12)
     assert WEAK_PARAMETERS.tolist() == [name[0] == "i" for name in PARAMETER_NAMES]
-
-    old_rule = LikelihoodRule()
-    for key in ("edge_gaps", "edge_factor", "sd_floor", "weak_sd_floor"):
-        del old_rule.__dict__[key]
-    back = pickle.loads(pickle.dumps(old_rule))
-    assert (back.edge_gaps, back.edge_factor, back.sd_floor, back.weak_sd_floor) == \
-        (3, 2.0, 0.5, 3.0)
-    box = _box(rng)
-    obs = _push(box, rng, "translating")
-    for key in ("force_model_cov", "kinematics_model_cov"):
-        del obs.__dict__[key]
-    again = check_observation(pickle.loads(pickle.dumps(obs)))
-    assert not np.any(again.force_model_cov) and not np.any(again.kinematics_model_cov)
 
 
 def test_hull_resolution_option_sets_the_friction_polygons(tmp_path):
@@ -823,16 +821,17 @@ def test_hull_resolution_option_sets_the_friction_polygons(tmp_path):
         np.testing.assert_array_equal(a.features, b.features)
 
 
-def test_pickle_without_a_newer_option_takes_its_default():
+def test_pickled_filter_continues_bit_identically():
     import pickle
 
-    _, obs, f = _run(44, 32, 2)
+    _, obs, f = _run(44, 32, 3)
     f.update(obs[0])
-    state = f.__dict__.copy()
-    state["options"] = {k: v for k, v in f.options.items() if k != "hull_resolution"}
-    g = BoundedParticleFilter.__new__(BoundedParticleFilter)
-    g.__setstate__(state)
-    assert g.options["hull_resolution"] == 16
-    g.update(obs[1])  # works
-    h = pickle.loads(pickle.dumps(f))
-    assert h.options == f.options
+    f.interval_array()  # a cached belief travels along
+    g = pickle.loads(pickle.dumps(f))
+    assert g.options == f.options and g.intervals() == f.intervals()
+    for o in obs[1:]:
+        f.update(o)
+        g.update(o)
+    assert np.array_equal(g.coordinates, f.coordinates)
+    assert np.array_equal(g.log_lik, f.log_lik)
+    assert g.intervals() == f.intervals() and g.diagnostics() == f.diagnostics()

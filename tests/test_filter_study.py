@@ -143,7 +143,7 @@ def test_generate_is_seeded_and_checks_input():
 
 def test_small_study_end_to_end(tmp_path):
     from benchmarks import filter_study
-    from poke_gym.belief.rules_base import available_rules
+    from poke_gym.belief.rules import available_rules
 
     out, png = tmp_path / "study.json", tmp_path / "widths.png"
     filter_study.main(["--seeds", "2", "--observations", "4", "--particles", "64",

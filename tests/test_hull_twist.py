@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from scipy.optimize import linprog
 
-from poke_gym.belief.evidence import hull_generators, velocity_error_bound
+from poke_gym.belief.hull_generators import hull_generators, velocity_error_bound
 from poke_gym.belief.observation import Observation
 from poke_gym.mechanics.wrench import wrenches_from_generators
 

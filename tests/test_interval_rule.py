@@ -15,12 +15,14 @@ import numpy as np
 import pytest
 from scipy.optimize import linprog
 
-from poke_gym.belief.interval_rule import (
+from poke_gym.belief.evidence import Evidence
+from poke_gym.belief.rules import make_rule
+from poke_gym.belief.rules.interval import (
     CoupledIntervalRule,
     DecoupledIntervalRule,
     KappaIntervalRule,
 )
-from poke_gym.belief.rules_base import Evidence, make_rule
+from poke_gym.belief.state import BeliefState
 
 N_SIGMA = 4.0
 TOL = 0.02  # outer-bound slack allowed at the fine setting (probability units)
@@ -128,6 +130,19 @@ def _oracle_tables(ev: Evidence, grid: np.ndarray):
     return lmax, lmin, logp
 
 
+def _belief(rule, vals, pad_factor=1.0):
+    """The rule's belief over per-particle values ``vals`` (n, p), support [-10, 10]."""
+    n, p = vals.shape
+    return BeliefState(rule=rule, particles=vals, log_lik=np.zeros(n), log_weights=np.zeros(n),
+                       support=np.array([[-10.0, 10.0]] * p), weak=np.zeros(p, dtype=bool),
+                       pad_factor=pad_factor)
+
+
+def _bounds(rule):
+    """The rule's (lower, upper) bounds of its n particles."""
+    return _belief(rule, np.zeros((rule.state_dict()["lower"].size, 1))).bounds()
+
+
 def _fresh(rule, ev, lower, upper):
     rule.reset(ev.n)
     rule.load_state_dict({"lower": lower, "upper": upper, "count": np.array(0)})
@@ -153,7 +168,7 @@ def test_coupled_bound_matches_grid_and_lp_oracle(seed):
     for options, tol in ((coarse, None), ({}, None), (fine, TOL)):
         rule = _fresh(CoupledIntervalRule(n_sigma=N_SIGMA, **options), ev, lower, upper)
         rule.observe(ev)
-        lo, up = rule.bounds()
+        lo, up = _bounds(rule)
         # sound: never tighter than the exact coupled bound (grid is an inner estimate of it)
         assert np.all(up >= o_up - 1e-7)
         assert np.all(lo <= o_lo + 1e-7)
@@ -184,13 +199,13 @@ def test_decoupled_matches_oracle_and_is_looser():
     fine = {"n_cells": 512, "refine": 0, "n_sigma": n_sigma}
     dec = _fresh(DecoupledIntervalRule(**fine), ev, lower, upper)
     dec.observe(ev)
-    lo, up = dec.bounds()
+    lo, up = _bounds(dec)
     assert np.all(up >= o_up - 1e-7) and np.all(up <= o_up + TOL), (up, o_up)
     assert np.all(lo <= o_lo + 1e-7) and np.all(lo >= o_lo - TOL), (lo, o_lo)
     assert np.all(o_up < 0.99) and np.all(o_lo > 0.0)
     cou = _fresh(CoupledIntervalRule(**fine), ev, lower, upper)
     cou.observe(ev)
-    clo, cup = cou.bounds()
+    clo, cup = _bounds(cou)
     assert np.all(up >= cup - 1e-12) and np.all(lo <= clo + 1e-12)
 
 
@@ -199,7 +214,7 @@ def test_kappa_rule_matches_lp_oracle():
     kappa = 0.2
     rule = _fresh(KappaIntervalRule(kappa=kappa), ev, lower, upper)
     rule.observe(ev)
-    lo, up = rule.bounds()
+    lo, up = _bounds(rule)
     la = np.exp(ev.log_lik_max - ev.log_lik_max.max())
     li = kappa * la
     for b in range(ev.n):
@@ -213,15 +228,14 @@ def test_registered_and_intervals_contain_credal_mass():
         rule = make_rule(name)
         assert rule.name == name and rule.maintain is False
         rule.reset(ev.n)
-        lo0, up0 = rule.bounds()
+        lo0, up0 = _bounds(rule)
         assert np.allclose(lo0, 1 / ev.n) and np.allclose(up0, 1 / ev.n)
         rule.observe(ev)
-        lo, up = rule.bounds()
+        lo, up = _bounds(rule)
         assert np.all((0 <= lo) & (lo <= up) & (up <= 1))
         assert lo.sum() <= 1 + 1e-9 <= up.sum() + 2e-9
         vals = np.random.default_rng(0).normal(size=(ev.n, 2))
-        support = np.array([[-10.0, 10.0], [-10.0, 10.0]])
-        iv = rule.intervals(vals, 0.95, support, np.zeros(2))
+        iv = _belief(rule, vals, pad_factor=0.0).interval_array(0.95)
         for j in range(2):
             inside = (vals[:, j] >= iv[j, 0]) & (vals[:, j] <= iv[j, 1])
             # lower probability of the interval (credal set of the intervals) is >= level
@@ -241,7 +255,7 @@ def test_bad_input_is_rejected():
 
 
 def test_solver_failure_falls_back_outward(monkeypatch):
-    from poke_gym.belief import interval_rule
+    from poke_gym.belief.rules import interval as interval_rule
 
     ev, _, _ = _case(7)
     ok = interval_rule._cell_log_likelihoods(ev, 4.0, 5.5, 5.0, 0.5, True)

@@ -1,9 +1,10 @@
-"""Tests of poke_gym.belief.likelihood against independent solvers.
+"""Tests of the nearest-point solvers (poke_gym.belief.nearest) against independent solvers.
 
 Oracles: clarabel (an interior-point conic solver) on an epigraph-free QP written here, a
 piqp QP written here from the raw (unwhitened) data, scipy.optimize.nnls for the cone, brute
-force over affinely independent vertex subsets for small cases, and Monte Carlo over random
-convex weights for soundness. None of them shares code with the library.
+force over affinely independent vertex subsets for small cases, Monte Carlo over random
+convex weights for soundness, and the same two active-set methods written in vectorised numpy
+(tests/oracles/active_set_numpy.py). None of them shares code with the library.
 """
 
 from __future__ import annotations
@@ -17,20 +18,12 @@ import pytest
 from scipy import sparse
 from scipy.optimize import nnls
 
-import poke_gym.belief.likelihood as lik
-from poke_gym.belief import active_set
+import poke_gym.belief.nearest.distance as lik
 from poke_gym.belief.likelihood import cone_mahalanobis, hull_mahalanobis
+from poke_gym.belief.nearest import active_set
+from tests.oracles.active_set_numpy import cone_numpy, simplex_numpy
 
 D = 6
-
-
-@pytest.fixture(autouse=True, params=["numba", "numpy"])
-def engine(request, monkeypatch):
-    """Run every test with both implementations of the active-set solvers."""
-    if request.param == "numba":
-        pytest.importorskip("numba")
-    monkeypatch.setattr(active_set, "ENGINE", request.param)
-    return request.param
 
 
 # ----------------------------------------------------------------------------- oracles
@@ -397,7 +390,7 @@ def test_cone_fallback_path_is_exact(monkeypatch, stage):
 def test_nnls_stage_matches_clarabel_and_refuses_near_optimal_answers(monkeypatch, kind):
     """The certified NNLS stage: its distance equals clarabel's (an independent conic solver)
     when it accepts, and it refuses answers that are feasible but slightly off the optimum."""
-    from poke_gym.belief import qp_fallback
+    from poke_gym.belief.nearest import qp_fallback
 
     rng = np.random.default_rng(41)
     verts, point, cov = random_case(rng, kind)
@@ -558,25 +551,33 @@ def test_bad_scale_bounds_raise():
                          scale_bounds=(np.zeros(3), 1.0))
 
 
-def test_works_without_numba(engine):
-    """With numba unavailable the module falls back to the numpy engine and stays exact."""
-    if engine != "numpy":
-        pytest.skip("one run is enough")
-    import subprocess
-    import sys
-
-    code = (
-        "import sys; sys.modules['numba'] = None\n"
-        "import numpy as np\n"
-        "from poke_gym.belief import active_set\n"
-        "from poke_gym.belief.likelihood import hull_mahalanobis, cone_mahalanobis\n"
-        "assert active_set.ENGINE == 'numpy'\n"
-        "v = np.array([[0., 0.], [1., 0.], [0., 1.]])\n"
-        "d2, far = hull_mahalanobis(v, np.array([1., 1.]), np.eye(2))\n"
-        "assert abs(d2 - 0.5) < 1e-12 and abs(far - 2.0) < 1e-12, (d2, far)\n"
-        "c = cone_mahalanobis(v, np.array([-1., 2.]), np.eye(2))\n"
-        "assert abs(c - 1.0) < 1e-12, c\n"
-    )
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         timeout=120)
-    assert out.returncode == 0, out.stderr
+def test_compiled_solvers_match_the_vectorised_numpy_methods():
+    """The compiled Wolfe and Lawson-Hanson solvers and the same methods vectorised across the
+    batch in numpy (an independent implementation, tests/oracles) agree on whitened cases:
+    the same squared distances (to the certificates' tolerance) and lower bounds."""
+    rng = np.random.default_rng(61)
+    n = 64
+    verts = wrench_batch(rng, n)
+    points = verts.mean(axis=1) + rng.normal(size=(n, D)) * rng.uniform(0.1, 3.0, size=(n, 1))
+    wt = lik._whitener(random_cov(rng, cond=1e3), n, D, True, "test")
+    centre = verts.mean(axis=1)
+    edges = active_set.whiten(verts - centre[:, None, :], wt)
+    offset = active_set.whiten(centre - points, wt)
+    cap = 3 * verts.shape[1] + 20
+    tol = (active_set.RTOL, active_set.ATOL, active_set.LOOSE_RTOL, active_set.LOOSE_ATOL)
+    got = active_set.simplex_nearest(edges, offset)
+    lam, d2, lower, ok, _ = simplex_numpy(edges, offset, cap, tol)
+    both = got.ok & ok  # (a case not certified goes to piqp in the library)
+    assert got.ok.all() and both.sum() >= n // 2
+    s2 = np.einsum("nmd,nmd->nm", edges + offset[:, None], edges + offset[:, None]).max(axis=1)
+    assert np.all(np.abs(got.d2[both] - d2[both]) <= 1e-8 * d2[both] + 1e-11 * s2[both])
+    assert np.all(got.d2_lower[both] <= d2[both] * (1 + 1e-8) + 1e-11 * s2[both])
+    gens = active_set.whiten(verts / 10.0, wt)
+    target = active_set.whiten(points, wt)
+    got = active_set.cone_nearest(gens, target)
+    mu, d2, ok = cone_numpy(gens, target, cap, tol)
+    both = got.ok & ok
+    assert got.ok.all() and both.sum() >= n // 2
+    s2 = np.maximum(np.einsum("nmd,nmd->nm", gens, gens).max(axis=1),
+                    np.einsum("nd,nd->n", target, target))
+    assert np.all(np.abs(got.d2[both] - d2[both]) <= 1e-8 * d2[both] + 1e-11 * s2[both])

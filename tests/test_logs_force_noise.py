@@ -81,7 +81,7 @@ def test_line_of_action_against_world_frame() -> None:
 
 def test_width_budget_nests_and_pads_by_the_filter_margin() -> None:
     """Wilks range inside the rule's region range inside the interval; the padding is the
-    filter's own margin (``BoundedParticleFilter.margin``) where nothing clips."""
+    filter's own margin (``BeliefState.margin``) where nothing clips."""
     from poke_gym import PARAMETER_NAMES
     from training.fit_log import build_prior, run_filter, summarise, width_budget
 
@@ -91,7 +91,7 @@ def test_width_budget_nests_and_pads_by_the_filter_margin() -> None:
     assert not skipped
     iv, _ = summarise(filt, True, 0.95)
     budget = width_budget(filt, iv, 0.95)
-    margin = filt.margin(filt.particles, 0.95)
+    margin = filt.belief().margin(0.95)
     for key in ("com_x", "com_y"):
         b = budget[key]
         (w0, w1), (r0, r1), (i0, i1) = b["wilks_range"], b["region_range"], iv[key]

@@ -21,17 +21,16 @@ from agents.prediction import (
     PredictionConfig,
     _label,
     _ObsContext,
-    belief_view,
     hypothetical_ratios,
     predict_observations,
     representatives,
     rest_pool,
     resting_mask,
-    scored_subset,
     simulate_exact,
 )
 from agents.registry import make_agent
 from poke_gym import PARAMETER_NAMES
+from poke_gym.belief.state import scored_subset
 from poke_gym.estimation.kinematics import Kinematics
 from poke_gym.estimation.labels import motion_labels
 from training.evaluate import make_poke_env
@@ -201,10 +200,9 @@ def test_prediction_leaves_probes_empty():
 def test_hypothetical_ratios_without_data_are_the_filter_ratios():
     env, obs, info = _env(4)
     belief = env.unwrapped.filter
-    view = belief_view(belief, 0.95, max_particles=belief.n_particles)
-    ours = hypothetical_ratios(view, [])
+    ours = hypothetical_ratios(belief, [])[0]  # at the prior: equal SMC weights
     theirs = np.array([belief.width_ratios()[k] for k in PARAMETER_NAMES])
-    np.testing.assert_allclose(ours, theirs, rtol=1e-12, atol=1e-12)
+    assert ours.tobytes() == theirs.tobytes()
     env.close()
 
 

@@ -36,9 +36,9 @@ from numpy.typing import NDArray
 
 from poke_gym import PARAMETER_NAMES
 from poke_gym.belief.filter import BoundedParticleFilter
-from poke_gym.belief.likelihood_rule import LikelihoodRule, wilks_region
 from poke_gym.belief.observation import Observation
 from poke_gym.belief.particles import Prior
+from poke_gym.belief.rules.likelihood import LikelihoodRule, wilks_region
 from poke_gym.logs import (
     LiftConfig,
     PlateSpec,
@@ -127,8 +127,7 @@ def summarise(filt: BoundedParticleFilter, mass_known: bool,
     mu_m = parts[:, names.index("mu")] * parts[:, names.index("mass")]
     pr = filt.prior
     support = np.array([[pr.mu[0] * pr.mass[0], pr.mu[1] * pr.mass[1]]])  # the prior's range
-    lo_hi = filt.rule.intervals(mu_m[:, None], level, support,
-                                filt.margin(mu_m[:, None], level))[0]
+    lo_hi = filt.belief().of(mu_m[:, None], support).interval_array(level)[0]
     iv["mu_m"] = [float(lo_hi[0]), float(lo_hi[1])]
     if not mass_known:
         iv.pop("mu")
@@ -142,7 +141,7 @@ def width_budget(filt: BoundedParticleFilter, iv: dict[str, list[float]],
     """What makes up each COM interval, m: the range of the particles in the
     likelihood-ratio (Wilks, 1 degree of freedom) region, the range of those in the rule's
     larger region (``region_dof`` degrees of freedom, with its minimum size and slack, as
-    :class:`~poke_gym.belief.likelihood_rule.LikelihoodRule` builds it), and the padding the
+    :class:`~poke_gym.belief.rules.likelihood.LikelihoodRule` builds it), and the padding the
     interval adds outside that range (lower side, upper side; smaller where the prior's support
     clips). ValueError for another update rule."""
     rule = filt.rule
@@ -150,7 +149,7 @@ def width_budget(filt: BoundedParticleFilter, iv: dict[str, list[float]],
         raise ValueError(f"width_budget: needs the likelihood rule, not {type(rule).__name__}")
     names = list(PARAMETER_NAMES)
     masks = {"wilks": wilks_region(filt.log_lik, level, 1),  # the 1-dof region itself
-             "region": rule.region_mask(level)}  # the rule's own (minimum size, slack)
+             "region": rule.region_mask(filt.log_lik, level)}  # the rule's own (size, slack)
     out: dict[str, dict[str, list[float] | int]] = {}
     for key in ("com_x", "com_y"):
         v = filt.particles[:, names.index(key)]

@@ -1,11 +1,12 @@
-"""Compiled (numba) kernels of :mod:`poke_gym.belief.evidence`: the per-particle Newton-Euler
-wrench with its covariance and log-determinant, and the hull vertices. Imported only when numba
-is available; the numpy paths in ``evidence`` compute the same quantities (tested to agree).
+"""Compiled (numba) kernels of the evidence: the per-particle Newton-Euler wrench with its
+covariance and log-determinant (:mod:`poke_gym.belief.wrench_gaussian`), and the hull vertices
+(:mod:`poke_gym.belief.evidence`). ``poke_gym.mechanics.newton_euler.implied_table_wrench``
+and ``poke_gym.mechanics.wrench.wrenches_from_generators`` compute the same quantities in numpy
+(tests/test_filter.py compares them).
 
-The fused hull-vertex / whitening / Lawson-Hanson pass lives in
-:mod:`poke_gym.belief.nearest_jit` (``cone_features_batch``), in the file of the solver it
-inlines: numba's on-disk cache is keyed by the defining file's contents only, so a kernel here
-calling a solver there would be served stale after a change of the solver."""
+The fused hull-vertex / whitening / Lawson-Hanson pass lives with the solver it inlines
+(``poke_gym.belief.nearest.cone_jit.cone_features_batch``); the kernels here call no kernel of
+another file (numba's disk cache would not follow a change there)."""
 
 from __future__ import annotations
 

@@ -1,6 +1,10 @@
-"""Maintenance options of the bounded particle filter and their validation.
+"""Options of the bounded particle filter and their validation.
 
-See :class:`poke_gym.belief.filter.BoundedParticleFilter` for what each option controls.
+Maintenance options (:data:`DEFAULT_OPTIONS`, :func:`check_options`) and the whole keyword set
+``BoundedParticleFilter`` takes besides the prior, the particle count and the generator
+(:func:`check_filter_options`: the maintenance options plus ``rule`` and ``rule_options``, what
+the env's ``filter_options`` may hold). See :class:`poke_gym.belief.filter.BoundedParticleFilter`
+for what each option controls.
 """
 
 from __future__ import annotations
@@ -9,7 +13,9 @@ from typing import Any
 
 import numpy as np
 
-__all__ = ["DEFAULT_OPTIONS", "check_options"]
+from poke_gym.belief.rules import make_rule
+
+__all__ = ["DEFAULT_OPTIONS", "RULE_KEYS", "check_filter_options", "check_options"]
 
 DEFAULT_OPTIONS: dict[str, float | int | bool] = {
     "ess_threshold": 0.5,  # resample when ESS < this fraction of n
@@ -62,3 +68,40 @@ def check_options(options: dict[str, Any]) -> dict[str, Any]:
         if not (np.isfinite(float(out[key])) and float(out[key]) >= 0.0):
             raise ValueError(f"{key} must be finite and >= 0")
     return out
+
+
+RULE_KEYS: tuple[str, ...] = ("rule", "rule_options")
+"""The filter's keyword arguments that choose its update rule."""
+
+
+def check_filter_options(options: dict[str, Any]) -> dict[str, Any]:
+    """Validate ``BoundedParticleFilter`` keyword options: maintenance options and the rule.
+
+    Parameters
+    ----------
+    options : a subset of ``DEFAULT_OPTIONS`` plus optionally ``rule`` (a registered rule
+        name, :func:`poke_gym.belief.rules.register_rule`) and ``rule_options`` (a dict of
+        that rule's keyword options, JSON-serialisable).
+
+    Returns
+    -------
+    A new dict: every maintenance option, ``rule`` (default ``"likelihood"``) and
+    ``rule_options`` (default ``{}``); ``BoundedParticleFilter(prior, n, rng=rng, **out)``
+    builds the filter.
+
+    Raises
+    ------
+    ValueError
+        For an unknown option, a value out of its range, an unknown rule or options the
+        rule rejects (the message names it).
+    """
+    maintenance = {k: v for k, v in options.items() if k not in RULE_KEYS}
+    out = check_options(maintenance)
+    rule = options.get("rule", "likelihood")
+    rule_options = options.get("rule_options") or {}
+    if not isinstance(rule, str):
+        raise ValueError(f"filter option rule must be a registered rule name, got {rule!r}")
+    if not isinstance(rule_options, dict):
+        raise ValueError(f"filter option rule_options must be a dict, got {rule_options!r}")
+    make_rule(rule, **rule_options)  # an unknown rule or a bad option fails here, by name
+    return {**out, "rule": rule, "rule_options": dict(rule_options)}

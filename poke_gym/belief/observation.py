@@ -6,12 +6,18 @@ is reduced to this record. Everything is in the world frame (z up, table at z = 
 
 from __future__ import annotations
 
-from dataclasses import MISSING, dataclass, field, fields
+from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 
 MOTION_CASES: tuple[str, ...] = ("stationary", "translating", "rotating", "pivoting")
+
+ARRAY_FIELDS: tuple[str, ...] = (
+    "position", "rotation", "velocity", "omega", "acceleration", "alpha", "kinematics_cov",
+    "contact_point", "force", "force_cov", "footprint", "contact_cov", "twist_cov",
+    "force_model_cov", "kinematics_model_cov")
+"""The array fields of :class:`Observation`, in declaration order."""
 
 GRAVITY: float = 9.81
 """Gravitational acceleration, m/s^2, along -z."""
@@ -58,7 +64,7 @@ class Observation:
     time : time stamp, s (informational).
     twist_cov : (6, 6) covariance of (velocity, omega), (m/s)^2, (rad/s)^2 (default 0: the
         twist is taken as exact). The support wrench hull widens the friction directions of
-        the moving footprint points by it (``poke_gym.belief.evidence.hull_generators``):
+        the moving footprint points by it (``poke_gym.belief.hull_generators.hull_generators``):
         with a zero ``twist_cov`` the friction directions are those of the measured twist
         exactly, which can exclude the truth when the twist is noisy (points near the
         instantaneous centre of rotation).
@@ -91,12 +97,6 @@ class Observation:
     force_model_cov: NDArray[np.float64] = field(default_factory=lambda: np.zeros((3, 3)))
     kinematics_model_cov: NDArray[np.float64] = field(default_factory=lambda: np.zeros((6, 6)))
 
-    def __setstate__(self, state: dict[str, object]) -> None:
-        # pickles from before a field with a default (the model-error covariances) get it
-        defaults = {f.name: f.default_factory() for f in fields(self)
-                    if f.default_factory is not MISSING}
-        self.__dict__.update({**defaults, **state})
-
     def __post_init__(self) -> None:
         put = object.__setattr__
         for name in ("position", "velocity", "omega", "acceleration", "alpha",
@@ -128,3 +128,19 @@ class Observation:
 def has_model_error(obs: Observation) -> bool:
     """Whether ``obs`` carries a non-zero model-error covariance."""
     return bool(np.any(obs.force_model_cov) or np.any(obs.kinematics_model_cov))
+
+
+def check_observation(obs: object) -> Observation:
+    """Validate an observation again (its arrays could have been edited in place).
+
+    Raises
+    ------
+    ValueError
+        If ``obs`` is not an :class:`Observation` or any of its arrays is not finite.
+    """
+    if not isinstance(obs, Observation):
+        raise ValueError(f"expected an Observation, got {type(obs).__name__}")
+    for name in ARRAY_FIELDS:
+        if not np.all(np.isfinite(getattr(obs, name))):
+            raise ValueError(f"Observation.{name}: contains NaN or inf")
+    return obs

@@ -12,7 +12,7 @@ from numpy.typing import NDArray
 
 from poke_gym import PARAMETER_NAMES
 from poke_gym.belief.filter import BoundedParticleFilter
-from poke_gym.belief.filter_options import check_options
+from poke_gym.belief.filter_options import check_filter_options
 from poke_gym.envs.experiment import (
     ExperimentConfig,
     add_view,
@@ -172,7 +172,7 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
         self.width_tolerance = float(width_tolerance)
         self.geometry_weight = float(geometry_weight)
         self.filter_options = {**ENV_FILTER_OPTIONS, **(filter_options or {})}
-        check_options(self.filter_options)  # a malformed option fails here, by name
+        check_filter_options(self.filter_options)  # a malformed option fails here, by name
         self.experiment = experiment or ExperimentConfig()
         self.render_mode = render_mode
         self.n_actions = 47

@@ -1,4 +1,4 @@
-"""The default update rule: likelihood-based belief function (DESIGN section 5).
+"""The default update rule: the likelihood-based belief function.
 
 Each particle accumulates its profile log-likelihood ``l_k = sum_t log L_max(o_t | k)``. The
 belief is the consonant belief function whose contour is the relative likelihood
@@ -15,20 +15,16 @@ range over the particles of a larger likelihood region (``region_dof``, see
 
 from __future__ import annotations
 
-from typing import Any
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 from scipy.stats import chi2
 
-from poke_gym.belief.rules_base import (
-    Evidence,
-    HistoryFn,
-    UpdateRule,
-    as_margin,
-    register_rule,
-    weighted_std,
-)
+from poke_gym.belief.rules.base import LogLikRule
+
+if TYPE_CHECKING:
+    from poke_gym.belief.state import BeliefState
 
 __all__ = ["LikelihoodRule", "edge_spacing", "possibility_bounds", "spacing_margin",
            "wilks_region"]
@@ -133,7 +129,7 @@ def spacing_margin(inside: NDArray[np.float64], std: NDArray[np.float64], edge_g
     return np.maximum(edge_factor * edge_spacing(inside, edge_gaps), floor[:, None])
 
 
-class LikelihoodRule(UpdateRule):
+class LikelihoodRule(LogLikRule):
     """Relative profile likelihood as a possibility distribution over the particles.
 
     Parameters
@@ -186,103 +182,43 @@ class LikelihoodRule(UpdateRule):
         self.edge_factor = float(edge_factor)
         self.sd_floor = float(sd_floor)
         self.weak_sd_floor = float(weak_sd_floor)
-        self.log_lik = np.zeros(0)
 
-    def __setstate__(self, state: dict[str, Any]) -> None:
-        # pickles from before the edge margin get the constructor's defaults for it
-        self.__dict__.update({**LikelihoodRule().__dict__, **state})
+    def bounds(self, belief: BeliefState) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        return possibility_bounds(belief.candidate_log_lik)
 
-    def reset(self, n: int) -> None:
-        self.log_lik = np.zeros(int(n))
-
-    def observe(self, evidence: Evidence) -> None:
-        if evidence.n != self.log_lik.size:
-            raise ValueError("LikelihoodRule.observe: evidence size does not match the particles")
-        self.log_lik = self.log_lik + evidence.log_lik_max
-
-    def select(self, indices: NDArray[np.intp]) -> None:
-        self.log_lik = self.log_lik[np.asarray(indices)]
-
-    def refresh(self, mask: NDArray[np.bool_], history: HistoryFn) -> None:
-        total = np.zeros(int(np.count_nonzero(mask)))
-        for ev in history():
-            total = total + ev.log_lik_max
-        ll = self.log_lik.copy()
-        ll[mask] = total
-        self.log_lik = ll
-
-    def set_log_lik(self, log_lik: NDArray[np.float64]) -> None:
-        """Replace the state by known cumulative log-likelihoods (the filter has them)."""
-        self.log_lik = np.array(log_lik, dtype=np.float64)
-
-    def bounds(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        if self.log_lik.size == 0:
-            raise ValueError("LikelihoodRule.bounds: no particles (call reset first)")
-        return possibility_bounds(self.log_lik)
-
-    def region_mask(self, level: float) -> NDArray[np.bool_]:
-        """(n,) the particles whose range bounds the intervals: ``-2 (l - l_max) <=
-        chi2_{region_dof}(level) + slack``, at least ``min_region`` of them."""
+    def region_mask(self, log_lik: NDArray[np.float64], level: float) -> NDArray[np.bool_]:
+        """(k,) the particles whose range bounds the intervals: ``-2 (l - l_max) <=
+        chi2_{region_dof}(level) + slack``, at least ``min_region`` of them (``log_lik`` (k,)
+        their cumulative log-likelihoods)."""
         extra = float(chi2.ppf(level, df=self.region_dof) - chi2.ppf(level, df=1))
-        return wilks_region(self.log_lik, level, self.min_region, self.slack + extra)
+        return wilks_region(log_lik, level, self.min_region, self.slack + extra)
 
-    def margin(self, values: NDArray[np.float64], level: float,
-               weights: NDArray[np.float64],
-               weak: NDArray[np.bool_] | None = None) -> NDArray[np.float64]:
+    def extent(self, belief: BeliefState, level: float) -> NDArray[np.float64]:
+        """(p, 2) the range of the region's particles (:meth:`region_mask`)."""
+        inside = belief.candidates[self.region_mask(belief.candidate_log_lik, level)]
+        return np.stack([inside.min(axis=0), inside.max(axis=0)], axis=1)
+
+    def margin(self, belief: BeliefState, level: float) -> NDArray[np.float64]:
         """(p, 2) per side the larger of ``edge_factor`` times the :func:`edge_spacing` of
-        the region's particles and ``sd_floor`` (``weak_sd_floor`` where ``weak``) weighted
-        population standard deviations."""
-        vals = np.asarray(values, dtype=np.float64)
-        return spacing_margin(vals[self.region_mask(level)], weighted_std(vals, weights),
-                              self.edge_gaps, self.edge_factor,
-                              self.sd_floors(vals.shape[1], weak))
+        the region's particles and ``sd_floor`` (``weak_sd_floor`` where ``belief.weak``)
+        weighted population standard deviations."""
+        inside = belief.candidates[self.region_mask(belief.candidate_log_lik, level)]
+        return spacing_margin(inside, belief.spread, self.edge_gaps, self.edge_factor,
+                              self.sd_floors(belief.weak))
 
-    def sd_floors(self, p: int, weak: NDArray[np.bool_] | None = None) -> NDArray[np.float64]:
-        """(p,) the margin's floor per column, in population standard deviations."""
-        k = np.full(p, self.sd_floor)
-        if weak is not None:
-            k = np.where(np.asarray(weak, dtype=bool), self.weak_sd_floor, k)
-        return k
+    def sd_floors(self, weak: NDArray[np.bool_]) -> NDArray[np.float64]:
+        """(p,) the margin's floor per column, in population standard deviations, for the
+        (p,) weakly identified columns ``weak``."""
+        weak = np.asarray(weak, dtype=bool)
+        return np.where(weak, self.weak_sd_floor, np.full(weak.shape, self.sd_floor))
 
-    def intervals(
-        self,
-        values: NDArray[np.float64],
-        level: float,
-        support: NDArray[np.float64],
-        pad: NDArray[np.float64],
-    ) -> NDArray[np.float64]:
-        vals = np.asarray(values, dtype=np.float64)
-        margin = as_margin(pad, vals.shape[1])
-        inside = vals[self.region_mask(level)]
-        lo = inside.min(axis=0) - margin[:, 0]
-        hi = inside.max(axis=0) + margin[:, 1]
-        lo = np.clip(lo, support[:, 0], support[:, 1])
-        hi = np.clip(hi, support[:, 0], support[:, 1])
-        return np.stack([lo, hi], axis=1)
+    def scoring_room(self, level: float) -> float:
+        """``chi2_{region_dof}(level)``: twice the region's log-likelihood threshold (a
+        particle that far below the best rarely enters the region after more data unless
+        the best ones lose a lot)."""
+        return float(chi2.ppf(level, df=self.region_dof))
 
-    def state_dict(self) -> dict[str, NDArray[Any]]:
-        return {"log_lik": self.log_lik.copy(), "min_region": np.array(self.min_region),
-                "slack": np.array(self.slack), "region_dof": np.array(self.region_dof),
-                "edge_gaps": np.array(self.edge_gaps), "edge_factor": np.array(self.edge_factor),
-                "sd_floor": np.array(self.sd_floor),
-                "weak_sd_floor": np.array(self.weak_sd_floor)}
-
-    def load_state_dict(self, state: dict[str, NDArray[Any]]) -> None:
-        self.log_lik = np.array(state["log_lik"], dtype=np.float64)
-        self.min_region = int(state["min_region"])
-        self.slack = float(state["slack"])
-        self.region_dof = int(state["region_dof"])
-        if "edge_gaps" in state:  # (files saved before the edge margin keep the defaults)
-            self.edge_gaps = int(state["edge_gaps"])
-            self.edge_factor = float(state["edge_factor"])
-            self.sd_floor = float(state["sd_floor"])
-            self.weak_sd_floor = float(state["weak_sd_floor"])
-
-    def diagnostics(self) -> dict[str, float]:
-        if self.log_lik.size == 0:
-            return {}
-        mask = wilks_region(self.log_lik, 0.95, 1)
-        return {"max_log_lik": float(self.log_lik.max()), "region_size": float(mask.sum())}
-
-
-register_rule("likelihood", LikelihoodRule)
+    def diagnostics(self, belief: BeliefState) -> dict[str, float]:
+        ll = belief.candidate_log_lik
+        mask = wilks_region(ll, 0.95, 1)
+        return {"max_log_lik": float(ll.max()), "region_size": float(mask.sum())}

@@ -1,6 +1,6 @@
-"""A batch of small active sets ("corrals") with the inverse of their Gram matrices.
+"""Test oracle support: a batch of small active sets ("corrals") with their Gram inverses.
 
-The vectorised active-set solvers in :mod:`poke_gym.belief.vectorised` keep, for every case of a
+The vectorised active-set solvers of :mod:`tests.oracles.active_set_numpy` keep, for every case of a
 batch, at most ``K`` chosen points (slots) and the inverse of their Gram matrix. Adding or
 removing one point is a rank-one bordered update of that inverse, ``O(K^2)`` per case and
 vectorised across the batch, so no small linear system is ever factorised from scratch inside

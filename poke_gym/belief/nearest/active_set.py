@@ -1,8 +1,7 @@
 """Batched exact active-set solvers for nearest-point problems, in whitened coordinates.
 
-Two problems, each solved for a whole batch at once, by compiled per-case loops
-(:mod:`poke_gym.belief.nearest_jit`, when numba is installed) or vectorised across the batch in
-numpy (:mod:`poke_gym.belief.vectorised`):
+Two problems, each solved for a whole batch at once by compiled per-case loops
+(:mod:`~poke_gym.belief.nearest.simplex_jit`, :mod:`~poke_gym.belief.nearest.cone_jit`):
 
 * :func:`simplex_nearest`: the point of ``conv{p_j}`` nearest the origin, i.e.
   ``min |sum_j lam_j p_j|^2`` over ``lam >= 0, sum lam = 1`` (Wolfe's minimum-norm-point
@@ -15,7 +14,8 @@ steps; the active set of a case never holds more than ``d + 1`` points. Every ca
 finishes only when an optimality test computed from its current weights passes; a case that
 does not pass within the iteration budget (or meets a numerically dependent point) is reported
 as not ``ok`` so that the caller can hand it to a general QP solver. The answer returned for an
-``ok`` case is therefore certified, not trusted.
+``ok`` case is therefore certified, not trusted. :func:`hull_fused` and :func:`cone_fused`
+whiten raw cases in the same compiled pass.
 """
 
 from __future__ import annotations
@@ -25,18 +25,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from poke_gym.belief.vectorised import cone_numpy, simplex_numpy
+from poke_gym.belief.nearest import cone_jit, linalg_jit, simplex_jit
 
-try:  # the compiled kernels are used when numba is installed
-    from poke_gym.belief import nearest_jit as _jit
-    from poke_gym.belief import whiten_jit as _wjit
-except ImportError:  # pragma: no cover - depends on the environment
-    _jit = _wjit = None
-
-ENGINE: str = "numba" if _jit is not None else "numpy"
-"""Which implementation :func:`simplex_nearest` and :func:`cone_nearest` use by default:
-``"numba"`` (compiled per-case loops) when numba is importable, else ``"numpy"`` (vectorised
-across the batch). Both give certified answers; set this to compare them."""
+__all__ = ["NearestResult", "cone_fused", "cone_nearest", "hull_fused", "simplex_nearest",
+           "whiten", "whitener_batch"]
 
 RTOL = 1e-10
 """Relative optimality tolerance on the squared distance."""
@@ -80,65 +72,37 @@ class NearestResult:
     active: NDArray[np.int16] | None = None
 
 
-def centre_and_whiten(
-    vertices: NDArray[np.float64], point: NDArray[np.float64], wt: NDArray[np.float64],
-    engine: str | None = None,
-) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Whitened vertices about their centroid, and the centroid relative to the point.
-
-    Parameters
-    ----------
-    vertices : (n, m, d) array.
-    point : (n, d) array.
-    wt : (d, d) or (n, d, d) upper-triangular array with ``x @ wt`` whitening a row vector x
-        (the transposed inverse of a lower Cholesky factor of the covariance).
-    engine : as :func:`simplex_nearest` (used by :func:`whiten`).
-
-    Returns
-    -------
-    edges : (n, m, d) array, ``(vertices - centroid) @ wt``.
-    offset : (n, d) array, ``(centroid - point) @ wt``.
-    """
-    centre = vertices.mean(axis=1)
-    return (whiten(vertices - centre[:, None, :], wt, engine),
-            whiten(centre - point, wt, engine))
-
-
-def whiten(x: NDArray[np.float64], wt: NDArray[np.float64], engine: str | None = None
-           ) -> NDArray[np.float64]:
+def whiten(x: NDArray[np.float64], wt: NDArray[np.float64]) -> NDArray[np.float64]:
     """Whiten row vectors x (n, d) or (n, m, d) by wt (d, d) or (n, d, d): ``x @ wt``.
 
-    wt must be upper triangular, as for :func:`centre_and_whiten`."""
-    if x.ndim == 3 and _engine(engine) == "numba":
+    wt must be upper triangular (the transposed inverse of a lower Cholesky factor of the
+    covariance); the (n, m, d) case runs compiled and uses only that triangle."""
+    if x.ndim == 3:
         w3 = np.ascontiguousarray(wt.reshape(-1, *wt.shape[-2:]), dtype=np.float64)
-        return _wjit.whiten(np.ascontiguousarray(x, dtype=np.float64), w3)
+        return linalg_jit.whiten(np.ascontiguousarray(x, dtype=np.float64), w3)
     if wt.ndim == 2:
         return x @ wt
-    if x.ndim == 2:
-        return np.matmul(x[:, None, :], wt)[:, 0, :]
-    return np.matmul(x, wt)
+    return np.matmul(x[:, None, :], wt)[:, 0, :]
 
 
 def whitener_batch(
     cov: NDArray[np.float64], sym_rtol: float, sing_rtol: float
 ) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
-    """Compiled per-case whiteners (numba engine only): see ``whiten_jit.whitener_batch``."""
-    if _jit is None:
-        raise ValueError("whitener_batch needs numba")
-    return _wjit.whitener_batch(np.ascontiguousarray(cov, dtype=np.float64), sym_rtol,
-                                sing_rtol)
+    """Compiled per-case whiteners: see ``linalg_jit.whitener_batch``."""
+    return linalg_jit.whitener_batch(np.ascontiguousarray(cov, dtype=np.float64), sym_rtol,
+                                     sing_rtol)
 
 
-def fused_available() -> bool:
-    """Whether :func:`hull_fused` and :func:`cone_fused` can run (the numba engine is on)."""
-    return ENGINE == "numba" and _jit is not None
+def _cap(m: int, max_major: int | None) -> int:
+    """The major-iteration budget: ``max_major``, default ``3 m + 20`` for m vertices."""
+    return 3 * m + 20 if max_major is None else max_major
 
 
 def hull_fused(
     vertices: NDArray[np.float64], point: NDArray[np.float64], wt: NDArray[np.float64],
     limit: float, max_major: int | None = None,
 ) -> tuple[NearestResult, NDArray[np.bool_]]:
-    """Whitening and :func:`simplex_nearest` in one compiled pass (numba engine only).
+    """Whitening and :func:`simplex_nearest` in one compiled pass.
 
     Parameters
     ----------
@@ -153,11 +117,11 @@ def hull_fused(
     result : NearestResult of the whitened problems (the hull's points relative to the point).
     overflow : (n,) bool array, cases over ``limit`` (not solved, ``ok`` False).
     """
-    cap = 3 * vertices.shape[1] + 20 if max_major is None else max_major
     w3 = np.ascontiguousarray(wt.reshape(-1, *wt.shape[-2:]), dtype=np.float64)
-    lam, d2, lower, ok, far2, over = _jit.hull_batch(
+    lam, d2, lower, ok, far2, over = simplex_jit.hull_batch(
         np.ascontiguousarray(vertices, dtype=np.float64),
-        np.ascontiguousarray(point, dtype=np.float64), w3, *_TOL, cap, float(limit))
+        np.ascontiguousarray(point, dtype=np.float64), w3, *_TOL,
+        _cap(vertices.shape[1], max_major), float(limit))
     return NearestResult(lam, d2, lower, ok, far2), over
 
 
@@ -165,32 +129,20 @@ def cone_fused(
     vertices: NDArray[np.float64], point: NDArray[np.float64], wt: NDArray[np.float64],
     limit: float, max_major: int | None = None,
 ) -> tuple[NearestResult, NDArray[np.bool_]]:
-    """Whitening and :func:`cone_nearest` in one compiled pass (numba engine only).
+    """Whitening and :func:`cone_nearest` in one compiled pass.
 
     Parameters and returns as :func:`hull_fused`, for the cone generated by ``vertices``.
     """
-    cap = 3 * vertices.shape[1] + 20 if max_major is None else max_major
     w3 = np.ascontiguousarray(wt.reshape(-1, *wt.shape[-2:]), dtype=np.float64)
-    mu, d2, ok, over = _jit.cone_batch_raw(
+    mu, d2, ok, over = cone_jit.cone_batch_raw(
         np.ascontiguousarray(vertices, dtype=np.float64),
-        np.ascontiguousarray(point, dtype=np.float64), w3, *_TOL, cap, float(limit))
+        np.ascontiguousarray(point, dtype=np.float64), w3, *_TOL,
+        _cap(vertices.shape[1], max_major), float(limit))
     return NearestResult(mu, d2, d2.copy(), ok), over
 
 
-def _engine(engine: str | None) -> str:
-    name = ENGINE if engine is None else engine
-    if name not in ("numba", "numpy"):
-        raise ValueError(f"engine must be 'numba' or 'numpy', got {name!r}")
-    if name == "numba" and _jit is None:
-        raise ValueError("engine 'numba' requested but numba is not installed")
-    return name
-
-
 def simplex_nearest(
-    edges: NDArray[np.float64],
-    offset: NDArray[np.float64],
-    max_major: int | None = None,
-    engine: str | None = None,
+    edges: NDArray[np.float64], offset: NDArray[np.float64], max_major: int | None = None,
 ) -> NearestResult:
     """Nearest point of the convex hull of ``p_j = offset + edges_j`` to the origin.
 
@@ -200,28 +152,22 @@ def simplex_nearest(
         vertex centroid, so that their scale is the hull's, not the distance), whitened units.
     offset : (n, d) array, the reference point relative to the target, whitened units.
     max_major : cap on major iterations (default ``3 m + 20``).
-    engine : ``"numba"`` or ``"numpy"``; default :data:`ENGINE`.
 
     Returns
     -------
     NearestResult
         ``weights`` sum to 1; ``d2_lower`` is Wolfe's separating-hyperplane bound.
     """
-    cap = 3 * edges.shape[1] + 20 if max_major is None else max_major
-    if _engine(engine) == "numba":
-        lam, d2, lower, ok, far2 = _jit.simplex_batch(
-            np.ascontiguousarray(edges, dtype=np.float64),
-            np.ascontiguousarray(offset, dtype=np.float64),
-            RTOL, ATOL, LOOSE_RTOL, LOOSE_ATOL, cap)
-        return NearestResult(lam, d2, lower, ok, far2)
-    return NearestResult(*simplex_numpy(edges, offset, cap, _TOL))
+    lam, d2, lower, ok, far2 = simplex_jit.simplex_batch(
+        np.ascontiguousarray(edges, dtype=np.float64),
+        np.ascontiguousarray(offset, dtype=np.float64), *_TOL, _cap(edges.shape[1], max_major))
+    return NearestResult(lam, d2, lower, ok, far2)
 
 
 def cone_nearest(
     points: NDArray[np.float64],
     target: NDArray[np.float64],
     max_major: int | None = None,
-    engine: str | None = None,
     start: NDArray[np.integer] | None = None,
 ) -> NearestResult:
     """Nearest point of the cone ``{sum_j mu_j a_j : mu >= 0}`` to ``target``.
@@ -231,37 +177,30 @@ def cone_nearest(
     points : (n, m, d) array, the generators ``a_j``, whitened units.
     target : (n, d) array, the target point, whitened units.
     max_major : cap on major iterations (default ``3 m + 20``).
-    engine : ``"numba"`` or ``"numpy"``; default :data:`ENGINE`.
     start : (n, d) int array or None: per case a guess of the active set (generator
-        indices, -1 padded) to warm-start the compiled solver from (least squares on it,
-        minus the generators of non-positive weight, starts the solve; the optimality test
-        that ends the solve is the same, so a wrong guess only costs time). The numpy engine
-        ignores it.
+        indices, -1 padded) to warm-start the solver from (least squares on it, minus the
+        generators of non-positive weight, starts the solve; the optimality test that ends
+        the solve is the same, so a wrong guess only costs time).
 
     Returns
     -------
     NearestResult
-        ``weights`` are ``mu`` (>= 0, any sum); ``d2_lower`` equals ``d2``; with the numba
-        engine ``active`` holds the final active sets (n, d) (sorted, -1 padded; None for
-        more than 32768 generators).
+        ``weights`` are ``mu`` (>= 0, any sum); ``d2_lower`` equals ``d2``; ``active`` holds
+        the final active sets (n, d) (sorted, -1 padded; None for more than 32768
+        generators).
 
     Raises
     ------
     ValueError
         If ``start`` is not (n, d).
     """
-    cap = 3 * points.shape[1] + 20 if max_major is None else max_major
-    n, _, d = points.shape
+    n, m, d = points.shape
     if start is not None and np.shape(start) != (n, d):
         raise ValueError(f"cone_nearest: start must be ({n}, {d}), got {np.shape(start)}")
-    if _engine(engine) == "numba":
-        warm = (np.empty((0, d), dtype=np.int64) if start is None
-                else np.ascontiguousarray(start, dtype=np.int64))
-        mu, d2, ok, act = _jit.cone_batch(
-            np.ascontiguousarray(points, dtype=np.float64),
-            np.ascontiguousarray(target, dtype=np.float64),
-            RTOL, ATOL, LOOSE_RTOL, LOOSE_ATOL, cap, warm)
-        fits = points.shape[1] - 1 <= np.iinfo(np.int16).max  # indices an int16 can hold
-        return NearestResult(mu, d2, d2.copy(), ok, active=act if fits else None)
-    mu, d2, ok = cone_numpy(points, target, cap, _TOL)
-    return NearestResult(mu, d2, d2.copy(), ok)
+    warm = (np.empty((0, d), dtype=np.int64) if start is None
+            else np.ascontiguousarray(start, dtype=np.int64))
+    mu, d2, ok, act = cone_jit.cone_batch(
+        np.ascontiguousarray(points, dtype=np.float64),
+        np.ascontiguousarray(target, dtype=np.float64), *_TOL, _cap(m, max_major), warm)
+    fits = m - 1 <= np.iinfo(np.int16).max  # indices an int16 can hold
+    return NearestResult(mu, d2, d2.copy(), ok, active=act if fits else None)

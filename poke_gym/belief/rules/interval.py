@@ -1,6 +1,6 @@
 """The source work's update rules: probability intervals and the generalised Bayes rule.
 
-Registered rule names (see :mod:`poke_gym.belief.rules_base`):
+Registered rule names (see :mod:`poke_gym.belief.rules`):
 
 ``"interval"``
     Probability intervals ``[l_k, u_k]`` over a fixed particle set drawn from the prior. Per
@@ -53,14 +53,18 @@ These rules never resample or move particles (``maintain = False``): the source'
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from poke_gym.belief.credal import credal_interval, posterior_bounds_log
-from poke_gym.belief.likelihood import hull_mahalanobis
-from poke_gym.belief.rules_base import Evidence, UpdateRule, as_margin, register_rule
+from poke_gym.belief.evidence import Evidence
+from poke_gym.belief.nearest import hull_mahalanobis
+from poke_gym.belief.rules.base import EvidenceRule
+
+if TYPE_CHECKING:
+    from poke_gym.belief.state import BeliefState
 
 __all__ = [
     "CoupledIntervalRule",
@@ -179,7 +183,7 @@ def refine_cells(cell_fn: CellFn, n_lo: float, n_hi: float, n_cells: int, rounds
     return (np.array(edges), np.stack([v[0] for v in cells]), np.stack([v[1] for v in cells]))
 
 
-class _IntervalBase(UpdateRule):
+class _IntervalBase(EvidenceRule):
     """Shared state and intervals of the probability-interval rules."""
 
     maintain = False
@@ -215,25 +219,17 @@ class _IntervalBase(UpdateRule):
         self._upper = np.clip(upper, 0.0, 1.0)
         self._count += 1
 
-    def bounds(self) -> tuple[Array, Array]:
+    def bounds(self, belief: BeliefState) -> tuple[Array, Array]:
         return self._lower.copy(), self._upper.copy()
 
-    def intervals(self, values: Array, level: float, support: Array, pad: Array) -> Array:
-        vals = np.asarray(values, dtype=np.float64)
-        sup = np.asarray(support, dtype=np.float64)
-        if vals.ndim != 2 or vals.shape[0] != self._lower.size:
+    def extent(self, belief: BeliefState, level: float) -> Array:
+        """(p, 2) per column the shortest interval of lower probability >= ``level``
+        (:func:`~poke_gym.belief.credal.credal_interval`)."""
+        vals = belief.candidates
+        if vals.shape[0] != self._lower.size:
             raise ValueError(f"values: expected ({self._lower.size}, p), got {vals.shape}")
-        p = vals.shape[1]
-        if sup.shape != (p, 2):
-            raise ValueError(f"support: expected ({p}, 2), got {sup.shape}")
-        pd = as_margin(pad, p)
-        out = np.empty((p, 2))
-        for j in range(p):
-            a, b = credal_interval(vals[:, j], self._lower, self._upper, level)
-            lo = max(a - pd[j, 0], sup[j, 0])
-            hi = min(b + pd[j, 1], sup[j, 1])
-            out[j] = (min(lo, hi), max(lo, hi))
-        return out
+        return np.array([credal_interval(vals[:, j], self._lower, self._upper, level)
+                         for j in range(vals.shape[1])], dtype=np.float64).reshape(-1, 2)
 
     def state_dict(self) -> dict[str, NDArray[Any]]:
         return {"lower": self._lower.copy(), "upper": self._upper.copy(),
@@ -249,7 +245,7 @@ class _IntervalBase(UpdateRule):
             raise ValueError(f"{self.name}: lower/upper shapes {lo.shape}, {up.shape}")
         self._lower, self._upper, self._count = lo, up, int(state["count"])
 
-    def diagnostics(self) -> dict[str, float]:
+    def diagnostics(self, belief: BeliefState) -> dict[str, float]:
         if self._lower.size == 0:
             return {}
         return {"sum_lower": float(self._lower.sum()), "sum_upper": float(self._upper.sum()),
@@ -359,8 +355,3 @@ class KappaIntervalRule(_IntervalBase):
             raise ValueError("interval_kappa: non-finite profile log-likelihood in evidence")
         self._set(*posterior_bounds_log(self._lower, self._upper, lmax + np.log(self.kappa),
                                         lmax))
-
-
-register_rule("interval", CoupledIntervalRule)
-register_rule("interval_decoupled", DecoupledIntervalRule)
-register_rule("interval_kappa", KappaIntervalRule)

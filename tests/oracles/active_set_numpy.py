@@ -1,8 +1,9 @@
-"""The numpy engine of :mod:`poke_gym.belief.active_set`: both active-set methods vectorised
-across the batch.
+"""Test oracle: the two active-set methods of :mod:`poke_gym.belief.nearest.active_set`
+(Wolfe's minimum-norm point, Lawson-Hanson NNLS) written again in numpy, vectorised across the
+batch, independently of the compiled kernels (which compute the same problems case by case).
 
 Every case of the batch advances in lock step; the small linear systems are solved through
-rank-one updates of a Gram inverse (:class:`~poke_gym.belief.corral.Corral`), and cases leave
+rank-one updates of a Gram inverse (:class:`~tests.oracles.corral.Corral`), and cases leave
 the batch as soon as their optimality test passes. A case that stalls (a numerically dependent
 point, or a newly added point the subproblem will not take) is accepted only if its test passes
 at the loose tolerances, else it is reported as not ``ok``.
@@ -13,7 +14,7 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from poke_gym.belief.corral import Corral, ratio_step
+from tests.oracles.corral import Corral, ratio_step
 
 Tolerances = tuple[float, float, float, float]
 
@@ -28,7 +29,7 @@ def simplex_numpy(
     edges : (n, m, d) array, vertices relative to each case's reference point (whitened).
     offset : (n, d) array, the reference point relative to the target (whitened).
     cap : maximum number of major iterations.
-    tol : (rtol, atol, loose_rtol, loose_atol), see ``active_set``.
+    tol : (rtol, atol, loose_rtol, loose_atol), see ``poke_gym.belief.nearest.active_set``.
 
     Returns
     -------
@@ -145,7 +146,7 @@ def cone_numpy(
     points : (n, m, d) array, the generators (whitened).
     target : (n, d) array, the target (whitened).
     cap : maximum number of major iterations.
-    tol : (rtol, atol, loose_rtol, loose_atol), see ``active_set``.
+    tol : (rtol, atol, loose_rtol, loose_atol), see ``poke_gym.belief.nearest.active_set``.
 
     Returns
     -------

@@ -11,7 +11,7 @@ import piqp
 from numpy.typing import NDArray
 from scipy.optimize import nnls
 
-from poke_gym.belief.active_set import LOOSE_ATOL, LOOSE_RTOL
+from poke_gym.belief.nearest.active_set import LOOSE_ATOL, LOOSE_RTOL
 
 
 def nnls_certified(points: NDArray[np.float64], target: NDArray[np.float64]

@@ -1,0 +1,1 @@
+"""Independent implementations the tests compare the library with (not collected as tests)."""
