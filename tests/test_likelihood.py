@@ -581,3 +581,35 @@ def test_compiled_solvers_match_the_vectorised_numpy_methods():
     s2 = np.maximum(np.einsum("nmd,nmd->nm", gens, gens).max(axis=1),
                     np.einsum("nd,nd->n", target, target))
     assert np.all(np.abs(got.d2[both] - d2[both]) <= 1e-8 * d2[both] + 1e-11 * s2[both])
+
+
+def test_kernel_files_that_call_other_kernel_files_are_listed_and_follow_their_stamps(tmp_path):
+    """numba's disk cache of a function follows only its own file: every compiled-kernel file
+    that imports kernels of another file is listed in ``_KERNEL_CALLS`` (read from the source),
+    and a listed caller older than a file it calls gets that file's modification time."""
+    import ast
+    import os
+    from pathlib import Path
+
+    import poke_gym.belief as belief_pkg
+    from poke_gym.belief import nearest
+
+    found: dict[str, set[str]] = {}
+    root = Path(belief_pkg.__file__).parent
+    for path in sorted(root.rglob("*_jit.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            if isinstance(node, ast.ImportFrom) and node.module and node.module.endswith("_jit"):
+                callee = root.joinpath(*node.module.split(".")[2:]).with_suffix(".py")
+                assert callee.parent == path.parent == root / "nearest", (path, callee)
+                found.setdefault(path.name, set()).add(callee.name)
+    assert found == {k: set(v) for k, v in nearest._KERNEL_CALLS.items()}
+    for name in ("a.py", "b.py", "c.py"):
+        (tmp_path / name).write_text("x = 1\n")
+    os.utime(tmp_path / "a.py", ns=(0, 1_000_000_000))
+    os.utime(tmp_path / "b.py", ns=(0, 5_000_000_000))
+    os.utime(tmp_path / "c.py", ns=(0, 9_000_000_000))
+    calls = {"a.py": ("b.py",), "c.py": ("b.py",), "d.py": ("b.py",)}  # d.py: missing
+    assert nearest.refresh_kernel_stamps(tmp_path, calls) == ["a.py"]
+    assert os.stat(tmp_path / "a.py").st_mtime_ns == 5_000_000_000  # caught up with b.py
+    assert os.stat(tmp_path / "c.py").st_mtime_ns == 9_000_000_000  # newer: left alone
+    assert nearest.refresh_kernel_stamps(tmp_path, calls) == []

@@ -110,8 +110,9 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
     - ``noise`` (SensorNoise | dict | None): tracker/tip noise (``SensorNoise`` fields).
     - ``mass_range`` ((lo, hi) kg), ``mu_range`` ((lo, hi)): the prior's ranges.
     - ``geometry_weight`` (float, 1.0), ``filter_options`` (dict, over
-      :data:`ENV_FILTER_OPTIONS`: ``hull_resolution`` 12), ``experiment`` (ExperimentConfig),
-      ``render_mode`` (``"rgb_array"`` or None).
+      :data:`ENV_FILTER_OPTIONS`: ``hull_resolution`` 12; ``rule`` and ``rule_options`` choose
+      a registered update rule, :func:`poke_gym.belief.rules.register_rule`), ``experiment``
+      (ExperimentConfig), ``render_mode`` (``"rgb_array"`` or None).
 
     ## Version History
 
