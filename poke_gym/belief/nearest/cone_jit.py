@@ -268,6 +268,14 @@ def _cone_warm(at, an, s2, t, rtol, atol, lrtol, latol, cap, mu, idx, start, i, 
 
 
 @njit(cache=True, error_model="numpy")
+def _cone_scratch(m, d):
+    """Scratch space of :func:`_cone_warm` for m generators in d dimensions: at, an, sc,
+    idx, work, h, r."""
+    return (np.empty((d, m)), np.zeros(m), np.empty(m), np.empty(d + 2, dtype=np.int64),
+            np.zeros((4, d + 2)), np.zeros((d + 2, d + 2)), np.zeros(d))
+
+
+@njit(cache=True, error_model="numpy")
 def cone_batch(points, target, rtol, atol, lrtol, latol, cap, start):
     """Batched driver: points (n, m, d), target (n, d), warm sets start (n, d) int (-1
     padded; a (0, d) array for none) -> weights (n, m), d2, ok (n,), final active sets
@@ -277,13 +285,7 @@ def cone_batch(points, target, rtol, atol, lrtol, latol, cap, start):
     d2 = np.zeros(n)
     ok = np.zeros(n, dtype=np.bool_)
     act = np.full((n, d), -1, dtype=np.int16)
-    an = np.zeros(m)
-    idx = np.empty(d + 2, dtype=np.int64)
-    work = np.zeros((4, d + 2))
-    h = np.zeros((d + 2, d + 2))
-    r = np.zeros(d)
-    at = np.empty((d, m))
-    sc = np.empty(m)
+    at, an, sc, idx, work, h, r = _cone_scratch(m, d)
     for i in range(n):
         for j in range(m):
             for q in range(d):
@@ -307,14 +309,8 @@ def cone_batch_raw(v, p, wt, rtol, atol, lrtol, latol, cap, limit):
     ok = np.zeros(n, dtype=np.bool_)
     over = np.zeros(n, dtype=np.bool_)
     vt = np.empty((d, m))
-    at = np.empty((d, m))
     t = np.empty(d)
-    an = np.zeros(m)
-    sc = np.empty(m)
-    idx = np.empty(d + 2, dtype=np.int64)
-    work = np.zeros((4, d + 2))
-    h = np.zeros((d + 2, d + 2))
-    r = np.zeros(d)
+    at, an, sc, idx, work, h, r = _cone_scratch(m, d)
     act = np.empty((1, d), dtype=np.int16)
     none = np.empty((0, d), dtype=np.int16)
     for i in range(n):
@@ -377,14 +373,8 @@ def cone_features_batch(pt, com, mus, p, wt, rtol, atol, lrtol, latol, cap, limi
     mu = np.zeros((n if weights else 0, m))
     scratch = np.zeros(m)  # the weights of one case when they are not kept
     act = np.full((n, d), -1, dtype=np.int16)
-    at = np.empty((d, m))
     t = np.empty(d)
-    an = np.zeros(m)
-    sc = np.empty(m)
-    idx = np.empty(d + 2, dtype=np.int64)
-    work = np.zeros((4, d + 2))
-    h = np.zeros((d + 2, d + 2))
-    r = np.zeros(d)
+    at, an, sc, idx, work, h, r = _cone_scratch(m, d)
     for i in range(n):
         w = wt[i] if wt.shape[0] > 1 else wt[0]
         s2, over = _whiten_features(pt, com[i, 0], com[i, 1], com[i, 2], mus[i], p[i], w, at,

@@ -204,6 +204,14 @@ def _simplex_one(e, c0, rtol, atol, lrtol, latol, cap, lam, idx, work, h, x, et,
 
 
 @njit(cache=True, error_model="numpy")
+def _simplex_scratch(m, d):
+    """Scratch space of :func:`_simplex_one` for m vertices in d dimensions: idx, work, h,
+    x, et, sc."""
+    return (np.empty(d + 2, dtype=np.int64), np.zeros((6, d + 2)), np.zeros((d + 2, d + 2)),
+            np.zeros(d), np.empty((d, m)), np.empty(m))
+
+
+@njit(cache=True, error_model="numpy")
 def simplex_batch(edges, offset, rtol, atol, lrtol, latol, cap):
     """Batched driver: edges (n, m, d), offset (n, d) -> weights (n, m), d2, d2_lower, ok,
     far2 (n,) the farthest vertex's squared norm."""
@@ -213,12 +221,7 @@ def simplex_batch(edges, offset, rtol, atol, lrtol, latol, cap):
     lo = np.zeros(n)
     far = np.zeros(n)
     ok = np.zeros(n, dtype=np.bool_)
-    idx = np.empty(d + 2, dtype=np.int64)
-    work = np.zeros((6, d + 2))
-    h = np.zeros((d + 2, d + 2))
-    x = np.zeros(d)
-    et = np.empty((d, m))
-    sc = np.empty(m)
+    idx, work, h, x, et, sc = _simplex_scratch(m, d)
     for i in range(n):
         d2[i], lo[i], ok[i], far[i] = _simplex_one(edges[i], offset[i], rtol, atol, lrtol,
                                                    latol, cap, lam[i], idx, work, h, x, et, sc)
@@ -242,12 +245,7 @@ def hull_batch(v, p, wt, rtol, atol, lrtol, latol, cap, limit):
     over = np.zeros(n, dtype=np.bool_)
     e = np.empty((m, d))
     c0 = np.empty(d)
-    idx = np.empty(d + 2, dtype=np.int64)
-    work = np.zeros((6, d + 2))
-    h = np.zeros((d + 2, d + 2))
-    x = np.zeros(d)
-    et = np.empty((d, m))
-    sc = np.empty(m)
+    idx, work, h, x, et, sc = _simplex_scratch(m, d)
     for i in range(n):
         w = wt[i] if wt.shape[0] > 1 else wt[0]
         if not whiten_case(v[i], p[i], w, True, e, c0) <= limit:
