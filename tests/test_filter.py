@@ -835,3 +835,37 @@ def test_pickled_filter_continues_bit_identically():
     assert np.array_equal(g.coordinates, f.coordinates)
     assert np.array_equal(g.log_lik, f.log_lik)
     assert g.intervals() == f.intervals() and g.diagnostics() == f.diagnostics()
+
+
+def test_what_if_comes_from_the_filters_own_interval_code():
+    """The what-if with no observation is the filter's own belief, bit for bit (SMC weights
+    included); with observations it is the belief whose log-likelihoods and SMC weights gain
+    their profile log-likelihoods (compute_evidence as the oracle), on a subset too; the
+    filter is left untouched."""
+    from dataclasses import replace
+
+    _, obs, f = _run(45, 64, 6)
+    for o in obs[:3]:
+        f.update(o)
+    assert np.ptp(f._logw) > 0  # the last update kept unequal SMC weights
+    before = (f.coordinates, f.log_lik, f.rng.bit_generator.state, f.interval_array())
+    assert f.what_if().interval_array().tobytes() == f.interval_array().tobytes()
+    gain = sum(compute_evidence(o, f.coordinates, 3 + t, f.options["jitter"], f._length,
+                                generators=hull_generators(o)).log_lik_max
+               for t, o in enumerate(obs[3:]))
+    want = replace(f.belief(), log_lik=f.log_lik + gain, log_weights=f._logw + gain)
+    got = f.what_if(obs[3:])
+    assert got.interval_array().tobytes() == want.interval_array().tobytes()
+    assert np.array_equal(got.log_lik, f.log_lik + gain)
+    sub = np.flatnonzero(f.log_lik >= np.median(f.log_lik))
+    part = f.what_if(obs[3:], scored=sub, placement_weights=False)
+    assert np.array_equal(part.candidate_log_lik, (f.log_lik + gain)[sub])
+    full = np.full(f.n_particles, gain[sub].min())
+    full[sub] = gain[sub]
+    np.testing.assert_array_equal(part.weights, np.exp(full - full.max()) / np.exp(
+        full - full.max()).sum())
+    after = (f.coordinates, f.log_lik, f.rng.bit_generator.state, f.interval_array())
+    assert all(np.array_equal(a, b) for a, b in zip(before[:2], after[:2], strict=True))
+    assert before[2] == after[2] and np.array_equal(before[3], after[3])
+    with pytest.raises(ValueError, match="scored"):
+        f.what_if(scored=np.array([3, 1]))

@@ -103,9 +103,11 @@ def compute_evidence(
     obs : the observation (world frame).
     z : (n, 11) particle coordinates (:mod:`poke_gym.belief.particles`).
     index : the observation's position in the history.
-    jitter, length : see :func:`jitter_floor`.
-    generators : the observation's :func:`hull_generators` if already built.
-    gaussian : the :func:`gaussian_part` for these particles if already computed.
+    jitter, length : see :func:`~poke_gym.belief.wrench_gaussian.jitter_floor`.
+    generators : the observation's
+        :func:`~poke_gym.belief.hull_generators.hull_generators` if already built.
+    gaussian : the :func:`~poke_gym.belief.wrench_gaussian.gaussian_part` for these
+        particles if already computed.
 
     Returns
     -------
@@ -155,9 +157,10 @@ def profile_log_lik(
     ----------
     obs : the observation (world frame).
     z : (n, 11) particle coordinates.
-    jitter, length : see :func:`jitter_floor`.
-    generators : the observation's :func:`hull_generators`.
-    gaussian : the :func:`gaussian_part` for these particles if already computed.
+    jitter, length : see :func:`~poke_gym.belief.wrench_gaussian.jitter_floor`.
+    generators : the observation's :func:`~poke_gym.belief.hull_generators.hull_generators`.
+    gaussian : the :func:`~poke_gym.belief.wrench_gaussian.gaussian_part` for these
+        particles if already computed.
 
     Returns
     -------
