@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from poke_gym.belief.filter_options import check_options
+from poke_gym.belief.filter_options import check_filter_options
 from poke_gym.envs.experiment import ExperimentConfig
 from poke_gym.sim import FAMILIES, SensorNoise
 
@@ -130,11 +130,12 @@ def experiment_config(name: str, v: Any) -> ExperimentConfig:
 
 def filter_options(name: str, v: Any) -> dict[str, Any]:
     """The user's filter options merged over :data:`ENV_FILTER_OPTIONS`, checked by the
-    filter's own ``check_options`` (a malformed option fails here, by its name)."""
+    filter's own ``check_filter_options`` (maintenance options, ``rule`` and ``rule_options``;
+    a malformed option fails here, by its name)."""
     if v is not None and not isinstance(v, Mapping):
         raise _bad(name, "a dict of the filter's options or None", type(v).__name__)
     merged = {**ENV_FILTER_OPTIONS, **(v or {})}
-    check_options(merged)
+    check_filter_options(merged)
     return merged
 
 
@@ -169,7 +170,7 @@ class EnvConfig:
         1.0, check=number(0.0, strict=False), doc="weight of the geometry reward term")
     filter_options: dict[str, Any] = setting(
         check=filter_options, factory=lambda: dict(ENV_FILTER_OPTIONS),
-        doc="the filter's options, over the env's defaults")
+        doc="filter options (and `rule`), over the env's")
     experiment: ExperimentConfig = setting(
         check=experiment_config, factory=ExperimentConfig,
         doc="settings of the sensor-to-belief glue")
