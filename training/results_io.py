@@ -23,39 +23,16 @@ import math
 import os
 import pathlib
 import re
-import tempfile
 from collections.abc import Iterable, Mapping, Sequence
 from typing import Any
+
+from poke_gym.atomic import atomic_write
 
 Row = dict[str, Any]
 EPISODE_FORMAT = 1
 """Version of the episode-file layout (bumped on incompatible changes)."""
 
 _SAFE = re.compile(r"^[A-Za-z0-9_.+-]+$")
-
-
-def atomic_write(path: str | os.PathLike[str], data: bytes | str) -> None:
-    """Write ``data`` to ``path`` via a temporary file in the same directory and a rename
-    (mode 0644, flushed to disk first): a reader never sees a half-written file.
-
-    Parameters
-    ----------
-    path : target file; its directory must exist.
-    data : bytes, or text (written as UTF-8).
-    """
-    target = pathlib.Path(path)
-    raw = data.encode("utf-8") if isinstance(data, str) else data
-    fd, tmp = tempfile.mkstemp(dir=target.parent, prefix=f".{target.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(raw)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp, 0o644)  # mkstemp makes 0600; results are meant to be shared
-        os.replace(tmp, target)
-    except BaseException:
-        pathlib.Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def check_name(kind: str, name: str) -> str:

@@ -1,18 +1,24 @@
 """Put a push's three streams on one time base.
 
 Each stream is interpolated linearly (yaw after unwrapping, so no 2*pi jump is averaged) at
-instants inside the span all three streams cover: nothing is extrapolated. The force is turned
-into the force ON THE OBJECT (minus the sensor's), still in the world frame.
+instants inside the span all three streams cover: nothing is extrapolated. The input is a
+recording in the recorded-push format (:mod:`poke_gym.logs.recording`), already reduced to
+checked planar streams, or anything that converts to one (an MIT ``RawPush``).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
-from poke_gym.logs.mit_push import RawPush
+from poke_gym.logs.recording import PlanarStreams, RecordedPush, planar_streams
+
+Push = PlanarStreams | RecordedPush | Any
+"""What :func:`align_push` takes: planar streams, a recording, or an object with a
+``to_recording()`` method (``poke_gym.logs.mit_push.RawPush``)."""
 
 
 @dataclass(frozen=True)
@@ -27,7 +33,6 @@ class AlignedPush:
     tip : (n, 2) tip centre x, y, world frame, m.
     pose : (n, 3) object frame x [m], y [m], yaw [rad, unwrapped], world frame.
     force : (n, 2) force of the tip ON the object, x, y, world frame, N.
-    sensor_torque : (n,) torque column of the sensor stream, N m (not used by the lift).
     """
 
     source: str
@@ -36,7 +41,6 @@ class AlignedPush:
     tip: NDArray[np.float64]
     pose: NDArray[np.float64]
     force: NDArray[np.float64]
-    sensor_torque: NDArray[np.float64]
 
     @property
     def dt(self) -> float:
@@ -44,20 +48,30 @@ class AlignedPush:
         return float(np.median(np.diff(self.t)))
 
 
-def common_span(push: RawPush) -> tuple[float, float]:
-    """Start and end (s, file clock) of the interval all three streams cover."""
-    streams = (push.tip_pose, push.object_pose, push.ft_wrench)
+def as_planar(push: Push) -> PlanarStreams:
+    """The checked planar streams of ``push`` (see :data:`Push`)."""
+    if isinstance(push, PlanarStreams):
+        return push
+    if not isinstance(push, RecordedPush):
+        push = push.to_recording()
+    return planar_streams(push)
+
+
+def common_span(push: Push) -> tuple[float, float]:
+    """Start and end (s, the recording's clock) of the interval all three streams cover."""
+    p = as_planar(push)
+    streams = (p.tip, p.pose, p.force)
     return max(float(s[0, 0]) for s in streams), min(float(s[-1, 0]) for s in streams)
 
 
 def align_push(
-    push: RawPush, rate: float = 250.0, base: NDArray[np.float64] | None = None
+    push: Push, rate: float = 250.0, base: NDArray[np.float64] | None = None
 ) -> AlignedPush:
     """Interpolate a push's streams onto one time base inside their common span.
 
     Parameters
     ----------
-    push : checked streams from ``read_push``.
+    push : a recording (see :data:`Push`), e.g. ``read_push(path)``.
     rate : sampling rate of the uniform time base, Hz (ignored when ``base`` is given).
     base : optional (n,) strictly increasing absolute instants (file clock, s) to use
         instead; those outside the common span are dropped.
@@ -72,9 +86,14 @@ def align_push(
         If the streams do not overlap, the rate is not positive, or fewer than 2 instants
         fall in the common span.
     """
+    push = as_planar(push)
     start, end = common_span(push)
     if not end > start:
-        raise ValueError(f"{push.source}: the three streams do not overlap in time")
+        spans = ", ".join(f"{k} [{s[0, 0]:.3f}, {s[-1, 0]:.3f}] s"
+                          for k, s in (("tip", push.tip), ("force", push.force),
+                                       ("pose", push.pose)))
+        raise ValueError(f"{push.source}: the three streams do not overlap in time ({spans}): "
+                         "are they stamped by one clock?")
     if base is None:
         if not (np.isfinite(rate) and rate > 0.0):
             raise ValueError(f"align_push: rate must be positive and finite, got {rate}")
@@ -92,13 +111,12 @@ def align_push(
         y = np.unwrap(stream[:, col]) if unwrap else stream[:, col]
         return np.interp(times, stream[:, 0], y)
 
-    tp, op, fw = push.tip_pose, push.object_pose, push.ft_wrench
+    tp, op, fw = push.tip, push.pose, push.force
     return AlignedPush(
         source=push.source,
         t=times - start,
         t0=start,
         tip=np.column_stack([at(tp, 1), at(tp, 2)]),
         pose=np.column_stack([at(op, 1), at(op, 2), at(op, 3, unwrap=True)]),
-        force=-np.column_stack([at(fw, 1), at(fw, 2)]),
-        sensor_torque=at(fw, 3),
+        force=np.column_stack([at(fw, 1), at(fw, 2)]),
     )

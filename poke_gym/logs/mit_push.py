@@ -7,6 +7,9 @@ Each file holds one push: three ``(N, 4)`` float64 streams with their own time s
 - ``ft_wrench``: (t, fx [N], fy [N], torque [N m]) measured by the tip sensor, world frame:
   the force ON THE SENSOR, so the force the tip applies to the object is minus it.
 
+:meth:`RawPush.to_recording` converts a push into the recorded-push format
+(:mod:`poke_gym.logs.recording`), which the rest of :mod:`poke_gym.logs` reads.
+
 The file name carries the push's metadata,
 ``motion_surface=S_shape=SH_a=A_v=V_i=I_s=P_t=T.h5`` (V pusher speed in mm/s, P contact
 position along the side in [0, 1], T push angle in rad).
@@ -23,6 +26,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from poke_gym.logs.quality import QualityLimits, checked_stream
+from poke_gym.logs.recording import RecordedPush
 
 STREAMS: tuple[str, ...] = ("tip_pose", "object_pose", "ft_wrench")
 """The three stream names every file must hold."""
@@ -78,6 +82,19 @@ class RawPush:
     tip_pose: NDArray[np.float64]
     object_pose: NDArray[np.float64]
     ft_wrench: NDArray[np.float64]
+
+    def to_recording(self) -> RecordedPush:
+        """The push in the recorded-push format (:mod:`poke_gym.logs.recording`).
+
+        The tip's x, y and the object's planar pose are kept as they are; the force becomes
+        the force ON THE OBJECT (minus the sensor's), world frame; the tip's yaw and the
+        sensor's torque, which the lift does not use, are dropped. No height is recorded
+        (the files are planar).
+        """
+        fw = self.ft_wrench
+        return RecordedPush(source=self.source, tip=self.tip_pose[:, :3].copy(),
+                            force=np.column_stack([fw[:, 0], -fw[:, 1], -fw[:, 2]]),
+                            pose=self.object_pose.copy())
 
 
 def parse_push_name(path: str | Path) -> PushMeta:
@@ -144,7 +161,7 @@ def read_push(path: str | Path, limits: QualityLimits | None = None) -> RawPush:
                 problems.append(f"{p.name}: stream {name!r} is missing")
                 continue
             try:
-                streams[name] = checked_stream(f[name][()], name, p.name, limits)
+                streams[name] = checked_stream(f[name][()], name, p.name, limits, columns=4)
             except ValueError as err:
                 problems.append(str(err))
     if problems:  # every stream is checked, so one message lists all that is wrong

@@ -1,10 +1,11 @@
 """Data-quality checks for one recorded sensor stream.
 
-A stream is an ``(N, 4)`` array whose first column is a time stamp (s) and whose other three
-columns are samples. Streams that cannot be trusted are refused with a ``ValueError`` naming
-the file, the stream and the problem; small time-stamp jitter (motion-capture stamps that step
-back by less than a fraction of the sampling interval) is repaired by sorting, since the
-samples themselves are continuous in the sorted order.
+A stream is an ``(N, c)`` array whose first column is a time stamp (s) and whose other columns
+are samples (c = 4 in the MIT files: three sample columns). Streams that cannot be trusted
+are refused with a ``ValueError`` naming the file, the stream and the problem; small
+time-stamp jitter (motion-capture stamps that step back by less than a fraction of the
+sampling interval) is repaired by sorting, since the samples themselves are continuous in the
+sorted order.
 """
 
 from __future__ import annotations
@@ -47,20 +48,22 @@ class QualityLimits:
 
 
 def checked_stream(
-    data: object, stream: str, source: str, limits: QualityLimits | None = None
+    data: object, stream: str, source: str, limits: QualityLimits | None = None,
+    columns: int | None = None,
 ) -> NDArray[np.float64]:
     """Validate one stream and return a clean copy with strictly increasing stamps.
 
     Parameters
     ----------
-    data : (N, 4) array, columns (t [s], three sample columns in their own units).
+    data : (N, c) array, columns (t [s], c - 1 sample columns in their own units).
     stream : name of the stream (for messages), e.g. ``"ft_wrench"``.
     source : name of the file it came from (for messages).
     limits : thresholds; defaults to ``QualityLimits()``.
+    columns : the number of columns c the stream must have (None: its own width, at least 2).
 
     Returns
     -------
-    (M, 4) float64 array, M <= N: sorted by time, with samples of exactly equal stamps
+    (M, c) float64 array, M <= N: sorted by time, with samples of exactly equal stamps
     averaged into one.
 
     Raises
@@ -73,8 +76,10 @@ def checked_stream(
     lim = limits or QualityLimits()
     where = f"{source}: stream {stream!r}"
     a = np.array(data, dtype=np.float64)
-    if a.ndim != 2 or a.shape[1] != 4:
-        raise ValueError(f"{where}: expected an (N, 4) array, got shape {a.shape}")
+    if columns is not None and (a.ndim != 2 or a.shape[1] != columns):
+        raise ValueError(f"{where}: expected an (N, {columns}) array, got shape {a.shape}")
+    if a.ndim != 2 or a.shape[1] < 2:
+        raise ValueError(f"{where}: expected an (N, c >= 2) array, got shape {a.shape}")
     if a.shape[0] < lim.min_samples:
         raise ValueError(f"{where}: only {a.shape[0]} samples (need {lim.min_samples})")
     bad = ~np.isfinite(a)
@@ -83,7 +88,7 @@ def checked_stream(
         raise ValueError(
             f"{where}: {rows.size} samples hold NaN or inf (first at row {int(rows[0])})"
         )
-    for j in range(1, 4):
+    for j in range(1, a.shape[1]):
         n_distinct = np.unique(a[:, j]).size
         if n_distinct < lim.min_distinct:
             raise ValueError(
