@@ -1,13 +1,21 @@
 """Fit the bounded particle filter to recorded pushes of one object (DESIGN section 11).
 
-    python -m training.fit_log --outline OUTLINE.npy [--outline-yaw DEG] [--mass KG]
-        [--thickness M] [--tip-height M] --json OUT.json FILE.h5 [FILE.h5 ...]
+    python -m training.fit_log [FILE ...] [--bag BAG ...] --json OUT.json
+        [--outline OUTLINE.npy [--outline-yaw DEG]] [--mass KG] [--thickness M]
+        [--tip-height M] [--tip-radius M] [--table-z M]
+        [--force-topic T --pose-topic P [--tip-topic Q]] [--world-frame W]
+        [--object-frame O] [--tip-frame F] [--force-sign object|sensor] [--clock header|log]
 
-Every push file is read, checked (refused files are listed, not fitted), aligned, smoothed
-and lifted to a few observations (``poke_gym.logs``); one filter runs over all pushes and
-one more over each push alone. Printed and written to OUT.json:
+FILEs are recordings in the recorded-push format (``.npz``, ``.csv``, ``.h5``; see
+docs/recorded_push.md) or MIT pushing-dataset ``.h5`` files; BAGs are ROS 2 bags (sqlite3 or
+MCAP) read with the topics given (docs/recorded_push.md, "ROS 2 bags"). Every push is read,
+checked (refused pushes are listed, not fitted), aligned, smoothed and lifted to a few
+observations (``poke_gym.logs``); one filter runs over all pushes and one more over each push
+alone. The plate (outline, thickness, tip height and radius) is what is declared, else what
+the recordings carry, else the MIT set-up's (``training.fit_log_inputs``). Printed and
+written to OUT.json:
 
-- ``"intervals"``: the joint 95% credal intervals of ``com_x``, ``com_y`` (m, object_pose
+- ``"intervals"``: the joint 95% credal intervals of ``com_x``, ``com_y`` (m, object
   frame) and ``mu`` (with ``--mass``) or ``mu_m`` (mu times mass, kg, without it), plus the
   other parameters;
 - ``"pushes"``: per push its observations, its own intervals, or why it was skipped;
@@ -15,11 +23,14 @@ one more over each push alone. Printed and written to OUT.json:
 - ``"truth_proxy"``: the outline's area centroid (the COM of a uniform plate);
 - ``"width_budget"``: per COM coordinate, the ranges of the Wilks region's particles and of
   the rule's larger region, and the padding added outside it;
-- a PNG (``--png``, default OUT.png) of the outline, the pushes' contacts and the COM's
-  credal region.
+- ``"plate"``: the plate's thickness, tip height and radius, and where each value came from;
+- two PNGs: ``--png`` (default OUT.png) of the outline, the pushes' contacts and the COM's
+  credal region, and ``--intervals-png`` (default OUT_pushes.png) of each push's intervals
+  beside the joint ones.
 
-Quasi-static pushes identify mu * m rather than mu and m apart; the COM only through the
-tilt torques of the 6-D wrench balance (see docs/real_data.md).
+All outputs are written atomically, after the fits. Quasi-static pushes identify mu * m
+rather than mu and m apart; the COM only through the tilt torques of the 6-D wrench balance
+(see docs/real_data.md).
 """
 
 from __future__ import annotations
@@ -35,6 +46,7 @@ from matplotlib.path import Path as MplPath
 from numpy.typing import NDArray
 
 from poke_gym import PARAMETER_NAMES
+from poke_gym.atomic import atomic_write
 from poke_gym.belief.filter import BoundedParticleFilter
 from poke_gym.belief.likelihood_rule import LikelihoodRule, wilks_region
 from poke_gym.belief.observation import Observation
@@ -45,18 +57,19 @@ from poke_gym.logs import (
     PushKinematics,
     align_push,
     lift_push,
-    load_outline,
     push_kinematics,
-    read_push,
 )
+from poke_gym.logs.bag import CLOCKS, FORCE_SIGNS
 from poke_gym.logs.lift import eligible_instants, motion_labels
 from poke_gym.logs.outline_offset import fit_outline_offset
 from poke_gym.logs.planar import polygon_area_centroid, to_body
+from training.fit_log_figures import outline_figure, push_intervals_figure
+from training.fit_log_inputs import Source, plate_of, read_sources
 
 
 @dataclass
 class Push:
-    """One push file as fitted: its kinematics (None if refused) and observations."""
+    """One push as fitted: its kinematics (None if refused) and observations."""
 
     path: Path
     kin: PushKinematics | None
@@ -82,17 +95,28 @@ def build_prior(plate: PlateSpec, mass: float | None) -> Prior:
     return Prior(com_box=(lo, hi), mass=m_range, mu=(0.05, 1.5), com_inside=inside)
 
 
-def load_pushes(files: list[Path], plate: PlateSpec, config: LiftConfig) -> list[Push]:
-    """Read and lift every file; refused files keep their reason and no observations."""
+def load_pushes(sources: list[Source], plate: PlateSpec, config: LiftConfig) -> list[Push]:
+    """Align, smooth and lift every recording; refused ones keep their reason and no
+    observations. A push whose force opposes the object's motion at most of its observations
+    is refused (the force is the one on the sensor, not on the object: a sign error)."""
     out = []
-    for f in files:
+    for s in sources:
+        if s.recording is None:
+            out.append(Push(s.path, None, [], s.reason))
+            continue
         try:
-            kin = push_kinematics(align_push(read_push(f)), config.smoother)
+            kin = push_kinematics(align_push(s.recording), config.smoother)
         except ValueError as err:
-            out.append(Push(f, None, [], f"refused: {err}"))
+            out.append(Push(s.path, None, [], f"refused: {err}"))
             continue
         obs = lift_push(kin, plate, config)
-        out.append(Push(f, kin, obs, "" if obs else "no sliding instant"))
+        against = sum(1 for o in obs if float(o.force @ o.velocity) < 0.0)
+        if obs and 2 * against > len(obs):
+            out.append(Push(s.path, None, [], f"refused: the force opposes the object's motion "
+                            f"at {against} of {len(obs)} instants: it looks like the force on "
+                            "the sensor, not on the object (--force-sign sensor for a bag)"))
+            continue
+        out.append(Push(s.path, kin, obs, "" if obs else "no sliding instant"))
     return out
 
 
@@ -201,53 +225,46 @@ def disagreements(per_push: dict[str, dict[str, list[float]]], friction: str) ->
     return out
 
 
-def plot(path: Path, plate: PlateSpec, pushes: list[Push], com: NDArray[np.float64],
-         iv: dict[str, list[float]], centroid: NDArray[np.float64]) -> None:
-    """PNG of the outline, the contacts of each push (body frame) and the COM region."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6, 6))
-    ol = np.vstack([plate.outline, plate.outline[:1]])
-    ax.plot(ol[:, 0] * 1e3, ol[:, 1] * 1e3, "k-", lw=1.5, label="outline")
-    for p in pushes:
-        if p.kin is None or not p.obs:
-            continue
-        tips = np.array([to_body(o.contact_point[None, :2],
-                                 np.array([o.position[0], o.position[1],
-                                           np.arctan2(o.rotation[1, 0], o.rotation[0, 0])]))[0]
-                         for o in p.obs])
-        ax.plot(tips[:, 0] * 1e3, tips[:, 1] * 1e3, ".", ms=6)
-    if com.size:
-        ax.plot(com[:, 0] * 1e3, com[:, 1] * 1e3, ".", color="tab:red", ms=2, alpha=0.4,
-                label="COM particles (95% LR region)")
-    (x0, x1), (y0, y1) = iv["com_x"], iv["com_y"]
-    ax.add_patch(plt.Rectangle((x0 * 1e3, y0 * 1e3), (x1 - x0) * 1e3, (y1 - y0) * 1e3,
-                               fill=False, ec="tab:red", lw=1.5, label="95% credal box"))
-    ax.plot(centroid[0] * 1e3, centroid[1] * 1e3, "k+", ms=12, label="outline centroid")
-    ax.set_aspect("equal")
-    ax.set_xlabel("x (mm, object frame)")
-    ax.set_ylabel("y (mm, object frame)")
-    ax.legend(loc="upper right", fontsize=7)
-    fig.tight_layout()
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-
-
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    ap.add_argument("files", nargs="+", type=Path, help="push .h5 files of one object")
-    ap.add_argument("--outline", type=Path, required=True, help="(K, 2) outline .npy, m")
+    ap.add_argument("files", nargs="*", type=Path,
+                    help="recordings of one object: recorded-push .npz/.csv/.h5 or MIT .h5")
+    ap.add_argument("--bag", type=Path, action="append", default=None,
+                    help="a ROS 2 bag (directory, .db3 or .mcap) holding one push; repeatable")
+    ap.add_argument("--outline", type=Path, default=None,
+                    help="(K, 2) outline .npy, m (default: the one the recordings carry)")
     ap.add_argument("--outline-yaw", type=float, default=0.0,
-                    help="rotation of the outline into the object_pose frame, degrees")
+                    help="rotation of --outline into the object frame, degrees")
     ap.add_argument("--mass", type=float, default=None, help="known mass, kg")
-    ap.add_argument("--thickness", type=float, default=13e-3, help="plate thickness, m")
+    ap.add_argument("--thickness", type=float, default=None,
+                    help="plate thickness, m (default: the recordings', else 13 mm)")
     ap.add_argument("--tip-height", type=float, default=None,
-                    help="tip contact height, m (default: half the thickness)")
+                    help="tip contact height above the table, m (default: measured from a "
+                         "recorded tip z and table height, else half the thickness)")
+    ap.add_argument("--tip-radius", type=float, default=None,
+                    help="tip radius, m (default: the recordings', else 4.76 mm)")
+    ap.add_argument("--table-z", type=float, default=None,
+                    help="height of the table in the world frame, m (for the tip height)")
+    ros = ap.add_argument_group("ROS 2 bags")
+    ros.add_argument("--force-topic", help="geometry_msgs/WrenchStamped topic of the tip force")
+    ros.add_argument("--pose-topic", help="PoseStamped, TransformStamped or TFMessage topic "
+                                          "of the tracked object point")
+    ros.add_argument("--tip-topic", help="topic of the tip centre (default: the pose topic, "
+                                         "when that is a TF topic)")
+    ros.add_argument("--world-frame", default=None,
+                     help="frame the streams must be expressed in (bags: default 'world'; "
+                          "files: checked when they record it)")
+    ros.add_argument("--object-frame", default=None, help="the tracked point's frame")
+    ros.add_argument("--tip-frame", default=None, help="the tip's frame (TF topics)")
+    ros.add_argument("--force-sign", choices=FORCE_SIGNS, default="object",
+                     help="the wrench is the force on the object, or on the sensor (minus it)")
+    ros.add_argument("--clock", choices=CLOCKS, default="header",
+                     help="time stamps: the messages' headers, or the bag's log times")
     ap.add_argument("--json", type=Path, required=True, help="output JSON")
-    ap.add_argument("--png", type=Path, default=None, help="output figure (default OUT.png)")
+    ap.add_argument("--png", type=Path, default=None,
+                    help="outline figure (default OUT.png)")
+    ap.add_argument("--intervals-png", type=Path, default=None,
+                    help="per-push intervals figure (default OUT_pushes.png)")
     ap.add_argument("--particles", type=int, default=512)
     ap.add_argument("--instants", type=int, default=5, help="observations per push")
     ap.add_argument("--seed", type=int, default=0)
@@ -265,7 +282,22 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
                     help="relative force error across the force's direction (default: the "
                          "same as --force-rel-std, an isotropic error)")
     ap.add_argument("--verbose", action="store_true", help="print every joint update")
-    return ap.parse_args(argv)
+    args = ap.parse_args(argv)
+    if not args.files and not args.bag:
+        ap.error("give recordings (FILE ...) or --bag BAG")
+    return args
+
+
+def _check_outputs(args: argparse.Namespace) -> tuple[Path, Path]:
+    """The two PNG paths; ValueError (before any fit) for an output that cannot be written."""
+    png = args.png or args.json.with_suffix(".png")
+    pushes_png = args.intervals_png or args.json.with_name(args.json.stem + "_pushes.png")
+    for p in (args.json, png, pushes_png):
+        if not p.parent.is_dir():
+            raise ValueError(f"fit_log: the folder of {p} does not exist")
+    if len({args.json.resolve(), png.resolve(), pushes_png.resolve()}) < 3:
+        raise ValueError("fit_log: --json, --png and --intervals-png must be three files")
+    return png, pushes_png
 
 
 def main(argv: list[str] | None = None) -> dict:
@@ -273,14 +305,14 @@ def main(argv: list[str] | None = None) -> dict:
     args = parse_args(argv)
     if args.mass is not None and not args.mass > 0:
         raise ValueError(f"--mass must be positive, got {args.mass}")
-    tip_h = args.thickness / 2 if args.tip_height is None else args.tip_height
-    plate = PlateSpec(load_outline(args.outline, np.deg2rad(args.outline_yaw)),
-                      thickness=args.thickness, tip_height=tip_h)
+    png, pushes_png = _check_outputs(args)
+    sources = read_sources(args)
+    plate, plate_record = plate_of(args, sources)
     cfg = LiftConfig(n_instants=args.instants, contact_model=args.contact_model,
                      force_rel_std=args.force_rel_std,
                      force_perp_rel_std=args.force_perp_rel_std)
     prior = build_prior(plate, args.mass)
-    pushes = load_pushes(sorted(args.files), plate, cfg)
+    pushes = load_pushes(sources, plate, cfg)
     all_obs = [o for p in pushes for o in p.obs]
     if not all_obs:
         raise ValueError("fit_log: no push gave an observation: " +
@@ -319,10 +351,13 @@ def main(argv: list[str] | None = None) -> dict:
         "skipped_updates": skipped,
         "diagnostics": filt.diagnostics(),
         "n_observations": len(all_obs),
+        "plate": plate_record,
     }
-    args.json.write_text(json.dumps(out, indent=1, default=float))
-    png = args.png or args.json.with_suffix(".png")
-    plot(png, plate, pushes, com, iv, centroid)
+    text = json.dumps(out, indent=1, default=float)
+    fitted = [(p.path.name, p.obs) for p in pushes if p.obs]
+    outline_figure(png, plate.outline, fitted, com, iv, centroid)
+    push_intervals_figure(pushes_png, [n for n, _ in fitted], per_push, iv, fric, centroid)
+    atomic_write(args.json, text)
 
     print(f"{len(all_obs)} observations from "
           f"{sum(1 for p in pushes if p.obs)} of {len(pushes)} pushes")
@@ -336,7 +371,7 @@ def main(argv: list[str] | None = None) -> dict:
             print(f"  skipped {rec['file']}: {rec['skipped']}")
     for d in out["disagree"]:
         print(f"  disagree on {d['parameter']}: {d['pushes'][0]} vs {d['pushes'][1]}")
-    print(f"wrote {args.json} and {png}")
+    print(f"wrote {args.json}, {png} and {pushes_png}")
     return out
 
 

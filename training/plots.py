@@ -30,9 +30,10 @@ def _band(ax: Any, band: Any, label: str, color: Any) -> None:
     ax.fill_between(x, band.lo, band.hi, color=color, alpha=0.2, lw=0)
 
 
-def _save(fig: Any, path: pathlib.Path) -> None:
+def save_figure(fig: Any, path: pathlib.Path, dpi: int = 110) -> None:
+    """Render ``fig`` to PNG in memory, close it, and write the bytes atomically."""
     buf = io.BytesIO()
-    fig.savefig(buf, format="png", dpi=110)
+    fig.savefig(buf, format="png", dpi=dpi)
     plt.close(fig)
     atomic_write(path, buf.getvalue())
 
@@ -50,7 +51,7 @@ def width_figure(tables: Mapping[str, Any], path: pathlib.Path) -> None:
     ax.grid(alpha=0.3)
     ax.legend()
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def parameters_figure(tables: Mapping[str, Any], parameters: Sequence[str],
@@ -75,7 +76,7 @@ def parameters_figure(tables: Mapping[str, Any], parameters: Sequence[str],
     fig.supxlabel("experiments")
     fig.supylabel("normalised width (prior = 1)")
     fig.tight_layout()
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def write_plots(tables: Mapping[str, Any], out: pathlib.Path,
