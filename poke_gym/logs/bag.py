@@ -220,10 +220,10 @@ def read_bag(path: str | Path, topics: BagTopics,
     try:
         types = {c.topic: c.msgtype for c in reader.connections}
         tip_topic = _check_topics(types, topics, source)
-        force = _read_topic(reader, topics.force, WRENCH, topics, None, source)
         pose = _read_topic(reader, topics.pose, types[topics.pose], topics,
                            topics.object_frame, source)
         tip = _read_topic(reader, tip_topic, types[tip_topic], topics, topics.tip_frame, source)
+        force = _read_topic(reader, topics.force, WRENCH, topics, None, source)
     finally:
         reader.close()
     origin = min(min(s.stamps) for s in (force, pose, tip))
