@@ -5,14 +5,17 @@ only and is never pickled (:class:`SceneRenderer` drops it in ``__getstate__``).
 Overlays, in the marker frame placed by the *true* marker pose (a picture for humans):
 
 - the COM bound (the axis-aligned box of the outer geometry bound) as a translucent box,
-- the outer bound's vertices as small red spheres, the inner hull's as small green ones;
+- the outer bound's vertices as small red spheres, the inner hull's as small green ones,
+- optionally the tip force as an orange arrow whose head is at the tip centre (``force``);
 
 and a panel on the right: per parameter a grey bar (the prior's range), a blue bar (the 95%
-credal interval) and a black tick (the truth).
+credal interval) and a black tick (the truth), or a panel the caller drew (``panel``, e.g.
+:func:`poke_gym.envs.render_panel.labelled_panel` for videos).
 """
 
 from __future__ import annotations
 
+import copy
 import os
 import platform
 
@@ -23,6 +26,12 @@ from numpy.typing import NDArray
 from poke_gym import PARAMETER_NAMES
 
 _MAX_POINTS = 120
+_HEAVY = (mujoco.mjtRndFlag.mjRND_SHADOW, mujoco.mjtRndFlag.mjRND_REFLECTION,
+          mujoco.mjtRndFlag.mjRND_SKYBOX)
+ARROW_SCALE = 0.01
+"""Length of the force arrow per newton, m/N."""
+_ARROW_MAX = 0.12  # longest arrow, m
+_ARROW_MIN_FORCE = 0.3  # smaller forces (sensor noise) get no arrow, N
 
 
 def _use_egl_when_headless() -> None:
@@ -49,6 +58,22 @@ def _add_geom(scene: mujoco.MjvScene, kind: int, size: NDArray[np.float64],
     if scene.ngeom >= scene.maxgeom:
         return
     mujoco.mjv_initGeom(scene.geoms[scene.ngeom], kind, size, pos, mat.ravel(), rgba)
+    scene.ngeom += 1
+
+
+def _add_arrow(scene: mujoco.MjvScene, tip: NDArray[np.float64],
+               force: NDArray[np.float64]) -> None:
+    """An arrow along ``force`` (world, N) of ARROW_SCALE m/N whose head is at ``tip`` (m):
+    it ends where the tip pushes, outside the object."""
+    norm = float(np.linalg.norm(force))
+    if norm < _ARROW_MIN_FORCE or scene.ngeom >= scene.maxgeom:
+        return
+    length = min(ARROW_SCALE * norm, _ARROW_MAX)
+    g = scene.geoms[scene.ngeom]
+    mujoco.mjv_initGeom(g, mujoco.mjtGeom.mjGEOM_ARROW, np.zeros(3), np.zeros(3),
+                        np.eye(3).ravel(), np.array([1.0, 0.5, 0.0, 1.0], np.float32))
+    mujoco.mjv_connector(g, mujoco.mjtGeom.mjGEOM_ARROW, 0.004, tip - force / norm * length,
+                         tip)
     scene.ngeom += 1
 
 
@@ -94,10 +119,15 @@ class SceneRenderer:
     Parameters
     ----------
     width, height : image size of the scene part, pixels.
+    fast : render without shadows, reflections, skybox and multisampling (on a copy of the
+        model's visual settings; the world's model is not touched): about 10 times cheaper
+        on a software OpenGL (measured 35 ms instead of 390 ms a 480 x 352 frame on this
+        2-core machine under load), for videos of many frames.
     """
 
-    def __init__(self, width: int = 480, height: int = 360) -> None:
+    def __init__(self, width: int = 480, height: int = 360, fast: bool = False) -> None:
         self.width, self.height = int(width), int(height)
+        self.fast = bool(fast)
         self._renderer: mujoco.Renderer | None = None
         self._model: mujoco.MjModel | None = None
 
@@ -108,8 +138,10 @@ class SceneRenderer:
         return state
 
     def render(self, model: mujoco.MjModel, data: mujoco.MjData, pose: tuple,
-               geometry: object, intervals: NDArray[np.float64], support: NDArray[np.float64],
-               truth: NDArray[np.float64]) -> NDArray[np.uint8]:
+               geometry: object, intervals: NDArray[np.float64] | None,
+               support: NDArray[np.float64] | None, truth: NDArray[np.float64] | None,
+               force: tuple[NDArray[np.float64], NDArray[np.float64]] | None = None,
+               panel: NDArray[np.uint8] | None = None) -> NDArray[np.uint8]:
         """The scene with overlays and the interval panel.
 
         Parameters
@@ -117,19 +149,31 @@ class SceneRenderer:
         model, data : the world's MuJoCo model and data.
         pose : (R (3, 3), p (3,)) world-from-marker pose used to place the overlays.
         geometry : a ``GeometryBounds`` (marker frame).
-        intervals, support, truth : as in :func:`interval_panel`.
+        intervals, support, truth : as in :func:`interval_panel` (unused, may be None, when
+            ``panel`` is given).
+        force : optional ((3,) tip centre, (3,) force on the object), world, m and N: drawn
+            as an arrow of :data:`ARROW_SCALE` m/N along the force, its head at the tip (at
+            most 12 cm; none below 0.3 N).
+        panel : optional (height, w, 3) uint8 image used instead of :func:`interval_panel`.
 
         Returns
         -------
-        (height, width + 160, 3) uint8 image.
+        (height, width + panel width, 3) uint8 image (the panel is 160 wide by default).
         """
         if self._renderer is None or self._model is not model:
             self.close()
             _use_egl_when_headless()
-            self._renderer = mujoco.Renderer(model, self.height, self.width)
+            drawn = model
+            if self.fast:
+                drawn = copy.copy(model)
+                drawn.vis.quality.offsamples = 0
+            self._renderer = mujoco.Renderer(drawn, self.height, self.width)
             self._model = model
         r = self._renderer
         r.update_scene(data, camera="overview")
+        if self.fast:
+            for flag in _HEAVY:
+                r.scene.flags[flag] = False
         rot, pos = np.asarray(pose[0], float), np.asarray(pose[1], float)
         lo, hi = geometry.com_box()  # type: ignore[attr-defined]
         centre = rot @ (0.5 * (lo + hi)) + pos
@@ -141,8 +185,17 @@ class SceneRenderer:
             for v in verts[::step]:
                 _add_geom(r.scene, mujoco.mjtGeom.mjGEOM_SPHERE, np.full(3, 2e-3),
                           rot @ v + pos, np.eye(3), np.array(rgba, np.float32))
+        if force is not None:
+            _add_arrow(r.scene, np.asarray(force[0], float), np.asarray(force[1], float))
         img = r.render()
-        panel = interval_panel(intervals, support, truth, self.height)
+        if panel is None:
+            if intervals is None or support is None or truth is None:
+                raise ValueError("SceneRenderer.render: intervals, support and truth are "
+                                 "needed without a panel")
+            panel = interval_panel(intervals, support, truth, self.height)
+        elif panel.shape[0] != self.height:
+            raise ValueError(f"SceneRenderer.render: the panel is {panel.shape[0]} pixels high, "
+                             f"the scene {self.height}")
         return np.concatenate([img, panel], axis=1)
 
     def close(self) -> None:
