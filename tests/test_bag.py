@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from benchmarks.sim_bag_fit import STORAGES, fit_args, simulated_pushes, write_bags
 from poke_gym.logs.bag import POSE_TYPES, BagTopics, read_bag
 from poke_gym.logs.bag_write import write_bag
 from poke_gym.logs.recording import RecordedPush
@@ -17,73 +18,60 @@ from tests.test_recording import synthetic
 
 pytest.importorskip("rosbags")
 
-PUSHES = (1, 4, 7, 10)
-"""Slides of the behaviour library at 0, 60, 120, 180 degrees, through the centre."""
-TOPICS = BagTopics(force="/tip/wrench", pose="/object/pose", tip="/tip/pose",
-                   object_frame="marker")
-TF = BagTopics(force="/tip/wrench", pose="/tf", object_frame="marker", tip_frame="tip")
+TOPICS, _ = STORAGES["sqlite3"]
+TF, _ = STORAGES["mcap"]
 
 
 @pytest.fixture(scope="module")
 def simulated() -> tuple[list[RecordedPush], dict[str, float]]:
     """Four constant-speed slides of a two-part object whose COM is 33 mm off its marker."""
-    from poke_gym.sim import Motion, PokeWorld
-    from poke_gym.sim.export import recording_from_result
-    from poke_gym.sim.parts import ObjectSpec, Part
-
-    q = np.array([1.0, 0.0, 0.0, 0.0])
-    half = np.array([0.03, 0.04, 0.02])
-    obj = ObjectSpec((Part("box", half, np.array([-0.01, 0.0, -0.02]), q, 0.4),
-                      Part("box", half, np.array([0.05, 0.0, -0.02]), q, 1.0)), mu=0.45)
-    world = PokeWorld(obj, np.random.default_rng(0),
-                      motion=Motion(slide_accel=0.0, push_distance=0.08))
-    recs = [recording_from_result(world.run_behaviour(a), obj, source=f"push{a}")
-            for a in PUSHES]
-    return recs, world.truth()
+    return simulated_pushes(0)
 
 
-def _fit(tmp_path: Path, bags: list[Path], topics: BagTopics, mass: float,
+def _fit(tmp_path: Path, bags: list[Path], topics: BagTopics, rec: RecordedPush, mass: float,
          extra: tuple[str, ...] = ()) -> dict:
     from training.fit_log import main
 
-    args = ["--force-topic", topics.force, "--pose-topic", topics.pose,
-            "--object-frame", topics.object_frame or "", "--mass", str(mass),
-            "--particles", "128", "--per-push-particles", "48",
-            "--json", str(tmp_path / "fit.json"), *extra]
-    if topics.tip:
-        args += ["--tip-topic", topics.tip]
-    if topics.tip_frame:
-        args += ["--tip-frame", topics.tip_frame]
-    for b in bags:
-        args += ["--bag", str(b)]
-    return main(args)
+    return main([*fit_args(topics, bags, _outline(tmp_path, rec), mass, tmp_path / "fit.json"),
+                 *extra])
 
 
-@pytest.mark.parametrize(("storage", "topics", "pose_type"), [
-    ("sqlite3", TOPICS, POSE_TYPES[0]),  # PoseStamped object and tip
-    ("mcap", TF, POSE_TYPES[2]),         # both frames on one tf2_msgs/TFMessage topic
-])
+@pytest.fixture(scope="module")
+def bags(simulated: tuple, tmp_path_factory: pytest.TempPathFactory) -> dict[str, list[Path]]:
+    folder = tmp_path_factory.mktemp("sim_bags")
+    return {storage: write_bags(simulated[0], folder, storage) for storage in STORAGES}
+
+
+@pytest.mark.parametrize("storage", list(STORAGES))  # sqlite3 PoseStamped; MCAP one TF topic
+def test_bag_streams_come_back_as_written(simulated: tuple, bags: dict, storage: str) -> None:
+    recs, _ = simulated
+    topics = STORAGES[storage][0]
+    suffix = ".db3" if storage == "sqlite3" else ".mcap"
+    assert {p.suffix for p in bags[storage][0].iterdir()} == {".yaml", suffix}
+    for rec, bag in zip(recs, bags[storage], strict=True):
+        back = read_bag(bag, topics)
+        for k in ("tip", "force", "pose"):  # the values exactly; stamps to the nanosecond
+            np.testing.assert_array_equal(getattr(back, k)[:, 1:], getattr(rec, k)[:, 1:])
+            np.testing.assert_allclose(getattr(back, k)[:, 0] - back.pose[0, 0],
+                                       getattr(rec, k)[:, 0] - rec.pose[0, 0], atol=2e-9)
+        assert (back.world_frame, back.object_frame) == ("world", "marker")
+    # a bag's storage file names the bag as well as its folder does
+    assert read_bag(next(bags[storage][0].glob(f"*{suffix}")), topics).pose.shape[1] == 8
+
+
 def test_simulated_push_fitted_from_a_bag_covers_the_truth(
-        tmp_path: Path, simulated: tuple, storage: str, topics: BagTopics,
-        pose_type: str) -> None:
+        tmp_path: Path, simulated: tuple, bags: dict) -> None:
+    """The target: the true COM and mu inside the 95% intervals (both storages hold the
+    same streams, previous test, so one fit stands for both)."""
     recs, truth = simulated
-    bags = [write_bag(r, tmp_path / r.source, topics, pose_type=pose_type, storage=storage)
-            for r in recs]
-    assert {p.suffix for p in bags[0].iterdir()} == {".yaml", ".db3" if storage == "sqlite3"
-                                                     else ".mcap"}
-    back = read_bag(bags[0], topics)  # the streams come back as written
-    np.testing.assert_allclose(back.force[:, 1:], recs[0].force[:, 1:], rtol=0, atol=1e-12)
-    np.testing.assert_allclose(back.pose[:, 1:], recs[0].pose[:, 1:], rtol=0, atol=1e-12)
-    np.testing.assert_allclose(np.diff(back.tip[:, 0]), np.diff(recs[0].tip[:, 0]), atol=2e-9)
     # a bag carries no shape: the outline, the height and the table's z are declared
-    out = _fit(tmp_path, bags, topics, truth["mass"],
-               ("--outline", str(_outline(tmp_path, recs[0])), "--thickness", "0.04",
-                "--table-z", "0"))
+    out = _fit(tmp_path, bags["sqlite3"], STORAGES["sqlite3"][0], recs[0], truth["mass"])
     for key in ("com_x", "com_y", "mu"):
         lo, hi = out["intervals"][key]
         assert lo <= truth[key] <= hi, (key, lo, hi, truth[key])
-    assert out["n_observations"] >= 3 * len(PUSHES)
+    assert out["n_observations"] >= 3 * len(recs)
     assert out["plate"]["tip_height"] == pytest.approx(0.011, abs=1e-3)  # measured
+    assert out["plate"]["from"]["tip_height"] == "measured"
     assert all("intervals" in p for p in out["pushes"])  # every push fitted on its own too
     assert (tmp_path / "fit.png").stat().st_size > 1000
     assert (tmp_path / "fit_pushes.png").stat().st_size > 1000
@@ -161,10 +149,10 @@ def test_force_on_the_sensor(tmp_path: Path, simulated: tuple) -> None:
     bag = write_bag(recs[0], tmp_path / "sensor", sensor)
     np.testing.assert_allclose(read_bag(bag, sensor).force[:, 1:], recs[0].force[:, 1:],
                                atol=1e-12)
-    outline = ("--outline", str(_outline(tmp_path, recs[0])), "--no-per-push")
     with pytest.raises(ValueError, match="opposes the object's motion"):
-        _fit(tmp_path, [bag], TOPICS, truth["mass"], outline)
-    out = _fit(tmp_path, [bag], TOPICS, truth["mass"], (*outline, "--force-sign", "sensor"))
+        _fit(tmp_path, [bag], TOPICS, recs[0], truth["mass"], ("--no-per-push",))
+    out = _fit(tmp_path, [bag], TOPICS, recs[0], truth["mass"],
+               ("--no-per-push", "--force-sign", "sensor"))
     assert out["n_observations"] > 0
 
 

@@ -307,6 +307,9 @@ def main(argv: list[str] | None = None) -> dict:
         raise ValueError(f"--mass must be positive, got {args.mass}")
     png, pushes_png = _check_outputs(args)
     sources = read_sources(args)
+    if all(s.recording is None for s in sources):
+        raise ValueError("fit_log: no push could be read: " +
+                         "; ".join(f"{s.path.name}: {s.reason}" for s in sources))
     plate, plate_record = plate_of(args, sources)
     cfg = LiftConfig(n_instants=args.instants, contact_model=args.contact_model,
                      force_rel_std=args.force_rel_std,

@@ -168,7 +168,8 @@ def _title(cfg: ReplayConfig, k: int, name: str) -> str:
 
 
 def replay(cfg: ReplayConfig) -> dict[str, Any]:
-    """Run and film the episode; returns what was measured (frames, times, final intervals).
+    """Run and film the episode; returns what was measured (frames, times, the prior's and
+    the final intervals).
 
     Raises
     ------
@@ -191,6 +192,7 @@ def replay(cfg: ReplayConfig) -> dict[str, Any]:
     frames, render_s = 0, 0.0
     try:
         obs, info = env.reset(seed=env_seed)
+        prior = {p: list(v) for p, v in info["intervals"].items()}
         agent.reset(env, seed=agent_seed)
         u = env.unwrapped
         film = EpisodeFilm(u, cfg)
@@ -233,7 +235,7 @@ def replay(cfg: ReplayConfig) -> dict[str, Any]:
     return {"out": str(cfg.out), "frames": frames, "experiments": k,
             "seconds": time.perf_counter() - start, "render_seconds": render_s,
             "video_seconds": frames / cfg.fps, "widths": film.widths,
-            "intervals": {p: list(v) for p, v in info["intervals"].items()}}
+            "prior": prior, "intervals": {p: list(v) for p, v in info["intervals"].items()}}
 
 
 def parse_args(argv: list[str] | None = None) -> ReplayConfig:
