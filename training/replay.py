@@ -95,7 +95,8 @@ def video_writer(path: Path, fps: float) -> Iterator[Any]:
     import imageio
 
     w = imageio.get_writer(path, format="FFMPEG", fps=fps, codec="libx264", quality=7,
-                           macro_block_size=16, pixelformat="yuv420p")
+                           macro_block_size=16, pixelformat="yuv420p",
+                           output_params=["-preset", "veryfast"])
     try:
         yield w.append_data
     finally:

@@ -119,10 +119,10 @@ class SceneRenderer:
     Parameters
     ----------
     width, height : image size of the scene part, pixels.
-    fast : render without shadows, reflections, skybox and multisampling (on a copy of the
-        model's visual settings; the world's model is not touched): about 10 times cheaper
-        on a software OpenGL (measured 35 ms instead of 390 ms a 480 x 352 frame on this
-        2-core machine under load), for videos of many frames.
+    fast : render without shadows, reflections, skybox and multisampling, with at most 16
+        slices and 12 stacks per round geom (on a copy of the model; the world's model is not
+        touched): for videos of many frames, several times cheaper on a software OpenGL
+        (docs/replay.md).
     """
 
     def __init__(self, width: int = 480, height: int = 360, fast: bool = False) -> None:
@@ -167,6 +167,8 @@ class SceneRenderer:
             if self.fast:
                 drawn = copy.copy(model)
                 drawn.vis.quality.offsamples = 0
+                drawn.vis.quality.numslices = min(int(drawn.vis.quality.numslices), 16)
+                drawn.vis.quality.numstacks = min(int(drawn.vis.quality.numstacks), 12)
             self._renderer = mujoco.Renderer(drawn, self.height, self.width)
             self._model = model
         r = self._renderer
