@@ -65,6 +65,15 @@ def _stream(name: str, data: object, source: str) -> NDArray[np.float64]:
     return a
 
 
+def _points(name: str, data: object, dim: int, rows: int, source: str) -> NDArray[np.float64]:
+    """``data`` as a finite (K >= rows, dim) float array; ValueError naming ``name``."""
+    a = np.array(data, dtype=np.float64)
+    if a.ndim != 2 or a.shape[1] != dim or a.shape[0] < rows or not np.isfinite(a).all():
+        raise ValueError(f"{source}: {name} must be a finite (K >= {rows}, {dim}) array, got "
+                         f"shape {a.shape}")
+    return a
+
+
 def _optional_length(name: str, v: float | None, source: str) -> float | None:
     if v is None:
         return None
@@ -109,18 +118,9 @@ class RecordedPush:
         put = object.__setattr__
         for name in STREAM_NAMES:
             put(self, name, _stream(name, getattr(self, name), self.source))
-        if self.outline is not None:
-            o = np.array(self.outline, dtype=np.float64)
-            if o.ndim != 2 or o.shape[1] != 2 or o.shape[0] < 3 or not np.isfinite(o).all():
-                raise ValueError(f"{self.source}: outline must be a finite (K >= 3, 2) array, "
-                                 f"got shape {o.shape}")
-            put(self, "outline", o)
-        if self.mesh is not None:
-            m = np.array(self.mesh, dtype=np.float64)
-            if m.ndim != 2 or m.shape[1] != 3 or m.shape[0] < 4 or not np.isfinite(m).all():
-                raise ValueError(f"{self.source}: mesh must be finite (V >= 4, 3) vertices, "
-                                 f"got shape {m.shape}")
-            put(self, "mesh", m)
+        for name, dim, rows in (("outline", 2, 3), ("mesh", 3, 4)):
+            if getattr(self, name) is not None:
+                put(self, name, _points(name, getattr(self, name), dim, rows, self.source))
         if self.table_z is not None:
             if not np.isfinite(float(self.table_z)):
                 raise ValueError(f"{self.source}: table_z must be finite, got {self.table_z}")
