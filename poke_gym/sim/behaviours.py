@@ -33,6 +33,11 @@ the fit window gives an instant with ``a = 0`` beside the accelerating one; with
 ridge, with 0.6 s the same episode pins both. ``slide_accel = 0``
 gives the constant-speed slide of ``push_distance``. Topples push ``topple_distance`` at
 ``push_speed``.
+
+Two libraries (:data:`LIBRARIES`): ``"v0"`` (the default, 47 behaviours, the one the env's
+measured figures use) and ``"v0.2"`` (48), which trades the off-centre topples, five slides
+and four probes for the kinds of :mod:`poke_gym.sim.excitation` (held topples, releases,
+spins, turning pushes, aimed slides); docs/sim.md lists both.
 """
 
 from __future__ import annotations
@@ -42,10 +47,22 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from poke_gym.sim import excitation as ex
 from poke_gym.sim.camera import DepthImage
 from poke_gym.sim.recorder import Recorder
 
 KINDS: tuple[str, ...] = ("slide", "topple", "probe", "probe_top")
+"""The kinds of the ``"v0"`` library."""
+KINDS_V02: tuple[str, ...] = ("slide", "slide_aimed", "topple", "topple_hold", "release",
+                              "spin", "turn", "probe", "probe_top")
+"""The kinds of the ``"v0.2"`` library."""
+LIBRARIES: tuple[str, ...] = ("v0", "v0.2")
+"""Names of the behaviour libraries."""
+DEFAULT_LIBRARY = "v0"
+"""The library a world uses unless told otherwise."""
+PUSH_KINDS: frozenset[str] = frozenset({"slide", "slide_aimed", "topple", "topple_hold",
+                                        "release", "spin", "turn"})
+"""Kinds that push after contact (the others hold lightly and retreat)."""
 
 SLIDE_HEIGHT = 0.25
 """Contact height of slides, fraction of the object's height (clipped to the tip's floor)."""
@@ -86,21 +103,32 @@ class Behaviour:
         return f"{self.kind}_d{deg:03d}_o{self.offset:+.1f}"
 
 
-def behaviour_library(n_directions: int = 6, offsets: tuple[float, ...] = (-0.4, 0.0, 0.4)
-                      ) -> list[Behaviour]:
-    """The default library: slides and topples on every ray, side and top probes.
+def behaviour_library(n_directions: int = 6, offsets: tuple[float, ...] = (-0.4, 0.0, 0.4),
+                      library: str = DEFAULT_LIBRARY) -> list[Behaviour]:
+    """A behaviour library.
 
     Parameters
     ----------
-    n_directions : push directions, evenly spaced in angle.
-    offsets : lateral offsets (fractions of the half-width).
+    n_directions : push directions, evenly spaced in angle (``"v0"`` only).
+    offsets : lateral offsets, fractions of the half-width (``"v0"`` only).
+    library : one of :data:`LIBRARIES`.
 
     Returns
     -------
     list of Behaviour
-        ``2 * n_directions * len(offsets)`` pushes, ``n_directions`` side probes and
-        ``1 + 2 * 2`` top probes (47 with the defaults: fewer than 50).
+        ``"v0"``: ``2 * n_directions * len(offsets)`` slides and topples, ``n_directions`` side
+        probes and ``1 + 2 * 2`` top probes (47 with the defaults). ``"v0.2"``: see
+        :func:`library_v02` (48). Both fewer than 50.
+
+    Raises
+    ------
+    ValueError
+        For an unknown library name.
     """
+    if library not in LIBRARIES:
+        raise ValueError(f"behaviour_library: library {library!r} is not one of {LIBRARIES}")
+    if library == "v0.2":
+        return library_v02()
     out: list[Behaviour] = []
     angles = 2 * np.pi * np.arange(n_directions) / n_directions
     for kind, h in (("slide", SLIDE_HEIGHT), ("topple", TOPPLE_HEIGHT)):
@@ -114,6 +142,30 @@ def behaviour_library(n_directions: int = 6, offsets: tuple[float, ...] = (-0.4,
         for o in (-TOP_PROBE_OFFSET, TOP_PROBE_OFFSET):
             out.append(Behaviour(len(out), "probe_top", float(a), o, 1.0))
     return out
+
+
+def library_v02() -> list[Behaviour]:
+    """The ``"v0.2"`` library (48 behaviours).
+
+    12 off-centre slides (6 directions x offsets +-0.4), 6 aimed slides (6 directions; the
+    ray through a target point, the silhouette centroid without one), 6 topples (offset 0),
+    6 held topples, 3 releases (every other direction), 4 spins (2 directions x offsets
+    +-:data:`~poke_gym.sim.excitation.SPIN_OFFSET`), 4 turning pushes (the diagonals), 6 side
+    probes and 1 top probe (centroid).
+    """
+    angles = [float(a) for a in 2 * np.pi * np.arange(6) / 6]
+    rows: list[tuple[str, float, float, float]] = []
+    rows += [("slide", a, o, SLIDE_HEIGHT) for a in angles for o in (-0.4, 0.4)]
+    rows += [("slide_aimed", a, 0.0, SLIDE_HEIGHT) for a in angles]
+    rows += [("topple", a, 0.0, TOPPLE_HEIGHT) for a in angles]
+    rows += [("topple_hold", a, 0.0, TOPPLE_HEIGHT) for a in angles]
+    rows += [("release", a, 0.0, TOPPLE_HEIGHT) for a in angles[::2]]
+    rows += [("spin", a, o, SLIDE_HEIGHT) for a in (0.0, 0.5 * np.pi)
+             for o in (-ex.SPIN_OFFSET, ex.SPIN_OFFSET)]
+    rows += [("turn", float(a), ex.TURN_OFFSET, ex.TURN_HEIGHT) for a in ex.TURN_DIRECTIONS]
+    rows += [("probe", a, 0.0, 0.5) for a in angles]
+    rows += [("probe_top", 0.0, 0.0, 1.0)]
+    return [Behaviour(i, *r) for i, r in enumerate(rows)]
 
 
 @dataclass(frozen=True)
@@ -189,15 +241,18 @@ class Ray:
     direction : (3,) unit world direction of the approach.
     reach : how far along ``direction`` the approach may go before it counts as a miss, m.
     safe_z : height at which the tip travels above the object, m.
+    depth : the silhouette's extent along ``direction``, m (0 for ``probe_top``).
     """
 
     start: NDArray[np.float64]
     direction: NDArray[np.float64]
     reach: float
     safe_z: float
+    depth: float = 0.0
 
 
-def plan_ray(b: Behaviour, view: DepthImage, tip_radius: float, motion: Motion) -> Ray:
+def plan_ray(b: Behaviour, view: DepthImage, tip_radius: float, motion: Motion,
+             target: NDArray[np.float64] | None = None) -> Ray:
     """The behaviour's approach ray from an overhead silhouette.
 
     Parameters
@@ -206,6 +261,9 @@ def plan_ray(b: Behaviour, view: DepthImage, tip_radius: float, motion: Motion) 
     view : overhead depth image containing the object.
     tip_radius : m.
     motion : speeds and distances.
+    target : (2,) or (3,) world point an ``slide_aimed`` ray passes through (its lateral
+        offset is :func:`poke_gym.sim.excitation.aimed_offset`); None: the behaviour's own
+        offset. Refused for the other kinds.
 
     Returns
     -------
@@ -227,12 +285,17 @@ def plan_ray(b: Behaviour, view: DepthImage, tip_radius: float, motion: Motion) 
     across = rel @ perp
     half = 0.5 * float(across.max() - across.min())
     back = float(-(rel @ u).min()) + motion.clearance + tip_radius
-    xy = c + b.offset * half * perp - back * u
+    offset = b.offset
+    if target is not None:
+        if b.kind != "slide_aimed":
+            raise ValueError(f"plan_ray: a target is for slide_aimed behaviours, not {b.kind}")
+        offset = ex.aimed_offset(target, c, b.direction, half)
+    xy = c + offset * half * perp - back * u
     floor = tip_radius + TABLE_CLEARANCE
     z = float(np.clip(b.height * top, floor, max(top - TOP_MARGIN, floor)))
     span = float((rel @ u).max() - (rel @ u).min())
     return Ray(np.array([xy[0], xy[1], z]), np.array([u[0], u[1], 0.0]),
-               back + span + motion.clearance, safe_z)
+               back + span + motion.clearance, safe_z, span)
 
 
 def _move(rec: Recorder, goal: NDArray[np.float64], speed: float, dt: float,
@@ -289,6 +352,23 @@ def _push(rec: Recorder, ray: Ray, steps: NDArray[np.float64], lead: float) -> N
         rec.step(target)
 
 
+def _excite(rec: Recorder, b: Behaviour, ray: Ray, motion: Motion, dt: float, lead: float
+            ) -> None:
+    """The push of a ``"v0.2"`` kind (:mod:`poke_gym.sim.excitation`)."""
+    if b.kind == "slide_aimed":
+        _push(rec, ray, push_steps("slide", motion, dt), lead)
+    elif b.kind in ("spin", "turn"):
+        steps = (ex.spin_steps(motion.push_speed, motion.slide_top_speed, dt)
+                 if b.kind == "spin" else push_steps("slide", motion, dt))
+        _push(rec, ray, steps, lead)
+    elif b.kind == "topple_hold":
+        ex.hold_topple(rec, ray.direction, ray.depth, motion.push_speed,
+                       motion.topple_distance, dt, lead)
+    else:  # release
+        ex.release(rec, ray.direction, ray.depth, motion.push_speed, motion.topple_distance,
+                   motion.clearance, dt, lead)
+
+
 def execute(rec: Recorder, b: Behaviour, ray: Ray, motion: Motion, dt: float, lead: float
             ) -> bool:
     """Run one behaviour on the recorder's simulation.
@@ -316,6 +396,8 @@ def execute(rec: Recorder, b: Behaviour, ray: Ray, motion: Motion, dt: float, le
     if hit is not None:
         if b.kind in ("slide", "topple"):
             _push(rec, ray, push_steps(b.kind, motion, dt), lead)
+        elif b.kind in PUSH_KINDS:
+            _excite(rec, b, ray, motion, dt, lead)
         else:
             for _ in range(int(motion.hold_time / dt)):
                 rec.step(hit)

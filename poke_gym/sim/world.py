@@ -19,7 +19,14 @@ import mujoco
 import numpy as np
 from numpy.typing import NDArray
 
-from poke_gym.sim.behaviours import Behaviour, Motion, behaviour_library, execute, plan_ray
+from poke_gym.sim.behaviours import (
+    DEFAULT_LIBRARY,
+    Behaviour,
+    Motion,
+    behaviour_library,
+    execute,
+    plan_ray,
+)
 from poke_gym.sim.camera import DepthImage, cast, ray_directions
 from poke_gym.sim.mjcf import object_from_mjcf
 from poke_gym.sim.parts import ObjectSpec
@@ -48,6 +55,7 @@ class PokeWorld:
     motion : behaviour speeds and distances; default ``Motion()``.
     recentre_radius : if the object's marker is farther than this from the origin at the
         start of a behaviour, it is moved back (yaw kept), m.
+    library : the behaviour library's name (``poke_gym.sim.behaviours.LIBRARIES``).
 
     Attributes
     ----------
@@ -58,25 +66,28 @@ class PokeWorld:
 
     def __init__(self, obj: ObjectSpec | str | os.PathLike[str], rng: np.random.Generator,
                  noise: SensorNoise | None = None, config: SceneConfig | None = None,
-                 motion: Motion | None = None, recentre_radius: float = 0.1) -> None:
+                 motion: Motion | None = None, recentre_radius: float = 0.1,
+                 library: str = DEFAULT_LIBRARY) -> None:
         if not isinstance(rng, np.random.Generator):
             raise ValueError("PokeWorld: rng must be a numpy.random.Generator")
         config = config or SceneConfig()
         if not isinstance(obj, ObjectSpec):
             obj = object_from_mjcf(obj, config)
-        self._build(obj, noise or SensorNoise(), config, motion or Motion(), recentre_radius)
+        self._build(obj, noise or SensorNoise(), config, motion or Motion(), recentre_radius,
+                    library)
         self.reset(rng)
 
     def _build(self, obj: ObjectSpec, noise: SensorNoise, config: SceneConfig, motion: Motion,
-               recentre_radius: float) -> None:
+               recentre_radius: float, library: str = DEFAULT_LIBRARY) -> None:
         """Set the settings and compile the scene (no state: ``reset`` or ``mj_setState``)."""
+        self.behaviours: list[Behaviour] = behaviour_library(library=library)
+        self.library = library
         self.obj, self.noise, self.config, self.motion = obj, noise, config, motion
         self.recentre_radius = recentre_radius
         self.spec = build_spec(self.obj, self.config)
         self.model = self.spec.compile()
         self.data = mujoco.MjData(self.model)
         self.index = SceneIndex.of(self.model)
-        self.behaviours: list[Behaviour] = behaviour_library()
         self._renderer: mujoco.Renderer | None = None
 
     # --- copies and pickles ----------------------------------------------------------------
@@ -102,6 +113,7 @@ class PokeWorld:
         clone.obj, clone.noise, clone.config = self.obj, self.noise, self.config
         clone.motion, clone.recentre_radius = self.motion, self.recentre_radius
         clone.spec, clone.index, clone.behaviours = self.spec, self.index, self.behaviours
+        clone.library = self.library
         clone._renderer = None
         clone.model = copy.copy(self.model) if model is None else model
         clone.data = mujoco.MjData(clone.model)
@@ -122,11 +134,11 @@ class PokeWorld:
         """The object, settings, generator and integration state (the scene is recompiled)."""
         return {"obj": self.obj, "noise": self.noise, "config": self.config,
                 "motion": self.motion, "recentre_radius": self.recentre_radius,
-                "rng": self.rng, "state": self._integration_state()}
+                "library": self.library, "rng": self.rng, "state": self._integration_state()}
 
     def __setstate__(self, state: dict[str, Any]) -> None:
         self._build(state["obj"], state["noise"], state["config"], state["motion"],
-                    state["recentre_radius"])
+                    state["recentre_radius"], state.get("library", DEFAULT_LIBRARY))
         self.rng = state["rng"]
         self._set_state(state["state"])
 
@@ -233,12 +245,16 @@ class PokeWorld:
         return True
 
     # --- behaviours ----------------------------------------------------------------------
-    def run_behaviour(self, index: int) -> BehaviourResult:
+    def run_behaviour(self, index: int, target: NDArray[np.float64] | None = None
+                      ) -> BehaviourResult:
         """Run behaviour ``index`` of :attr:`behaviours` and return its streams.
 
         Parameters
         ----------
         index : behaviour index, 0 <= index < len(behaviours).
+        target : (2,) or (3,) world point the ray of a ``slide_aimed`` behaviour passes
+            through, m (e.g. the belief's COM estimate placed with the current pose); None
+            aims at the silhouette centroid. Only ``slide_aimed`` takes one.
 
         Returns
         -------
@@ -247,15 +263,19 @@ class PokeWorld:
         Raises
         ------
         ValueError
-            For an index out of range, or if the object is out of the camera's view.
+            For an index out of range, a target for another kind than ``slide_aimed``, or if
+            the object is out of the camera's view.
         SimulationUnstable
             If MuJoCo warns or the state becomes non-finite.
         """
         if not 0 <= int(index) < len(self.behaviours):
             raise ValueError(f"run_behaviour: index {index} outside 0..{len(self.behaviours) - 1}")
         b = self.behaviours[int(index)]
+        if target is not None and b.kind != "slide_aimed":
+            raise ValueError(f"run_behaviour: a target is for slide_aimed behaviours, not "
+                             f"{b.name}")
         recentred = self._maybe_recentre()
-        ray = plan_ray(b, self.silhouette(), self.config.tip_radius, self.motion)
+        ray = plan_ray(b, self.silhouette(), self.config.tip_radius, self.motion, target)
         initial = self.get_state()
         warm = self.data.qacc_warmstart.copy()
         rec = Recorder(self.model, self.data, self.index, where=b.name)
