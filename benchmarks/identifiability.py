@@ -22,31 +22,20 @@ from __future__ import annotations
 import argparse
 from dataclasses import replace
 
-import mujoco
 import numpy as np
 
 from poke_gym.envs.experiment import ExperimentConfig, block_average
 from poke_gym.estimation.kinematics import estimate_kinematics
 from poke_gym.mechanics.wrench import support_wrench_hull
 from poke_gym.sim.behaviours import behaviour_library
-from poke_gym.sim.calibration import GRAVITY
-from poke_gym.sim.parts import ObjectSpec, Part
+from poke_gym.sim.calibration import GRAVITY, layered_box, square_up
+from poke_gym.sim.parts import ObjectSpec
 from poke_gym.sim.sensors import add_noise, noisy_quats
 from poke_gym.sim.shapes import quat_to_mats
 from poke_gym.sim.truth import inertia_matrix
 from poke_gym.sim.world import PokeWorld
 
 LIB = behaviour_library(library="v0.2")
-_ID = np.array([1.0, 0.0, 0.0, 0.0])
-
-
-def two_layer_box(half, m_low, m_high, mu=0.9) -> ObjectSpec:
-    """A box of two homogeneous layers (marker at the box centre): COM below or above it."""
-    hx, hy, hz = half
-    lay = np.array([hx, hy, 0.5 * hz])
-    parts = (Part("box", lay, np.array([0, 0, -0.5 * hz]), _ID, m_low),
-             Part("box", lay, np.array([0, 0, 0.5 * hz]), _ID, m_high))
-    return ObjectSpec(parts, mu, family="box", name="two_layer_box")
 
 
 BOXES = {  # name: (half extents, lower mass, upper mass)
@@ -57,15 +46,13 @@ BOXES = {  # name: (half extents, lower mass, upper mass)
 
 
 def square_world(obj: ObjectSpec, seed: int = 0) -> PokeWorld:
-    """A v0.2 world with the object at the origin at yaw 0 (pushes along +x tip it about
-    its +x bottom edge)."""
-    w = PokeWorld(obj, np.random.default_rng(seed), library="v0.2")
-    a, v = w.index.obj_qpos, w.index.obj_dof
-    w.data.qpos[a:a + 2] = 0.0
-    w.data.qpos[a + 3:a + 7] = _ID
-    w.data.qvel[v:v + 6] = 0.0
-    mujoco.mj_forward(w.model, w.data)
-    return w
+    """A v0.2 world with the object squared up at the origin (:func:`square_up`)."""
+    return square_up(PokeWorld(obj, np.random.default_rng(seed), library="v0.2"))
+
+
+def two_layer_box(half, m_low, m_high, mu=0.9) -> ObjectSpec:
+    """A box whose lower and upper halves have masses ``m_low`` and ``m_high``."""
+    return layered_box(half, (m_low, m_high), mu)
 
 
 def _kind(kind: str, direction: float = 0.0) -> int:
@@ -140,36 +127,38 @@ def measure_hold(name, draws):
         print(f"  hold at {th:.3f} rad ({np.rad2deg(np.ptp(theta[i:j])):.2f} deg spread, "
               f"{(j - i) * dt:.2f} s): tip moment {m_tip[i:j].mean():+.4f}, gravity "
               f"{m_grav[i:j].mean():+.4f}, residual {res:+.5f} N m; "
-              f"formula m g (d0 cos - z sin) = {mass * GRAVITY * (d0 * np.cos(th) - z * np.sin(th)):.4f}"
-              f"; lever h = {100 * lever:.1f} cm")
+              f"formula m g (d0 cos - z sin) = "
+              f"{mass * GRAVITY * (d0 * np.cos(th) - z * np.sin(th)):.4f}; "
+              f"lever h = {100 * lever:.1f} cm")
         rows.append((th, lever))
     rng = np.random.default_rng(1)
-    zs, zd, d0s = [], [], []
-    for _ in range(draws):
-        rn = redraw(r, world, rng)
-        q0 = quat_to_mats(rn.marker_quat[:50])
-        rot0 = q0[0]
-        cp = rn.contact_point_estimate()
-        est = []
-        for i, j in segs:
-            rot_m = quat_to_mats(rn.marker_quat[i:j])
-            mt, _ = edge_moments(rot_m, rn.marker_pos[i:j], cp[i:j], rn.tip_force[i:j],
-                                 com_b, mass, half)
-            est.append((_tilt(rot_m, rot0).mean(), mt.mean()))
-        th, mt = np.array(est).T
-        y = mt / (mass * GRAVITY)  # = d0 cos(theta) - z sin(theta)
-        zs.append(np.mean((d0 * np.cos(th) - y) / np.sin(th)))
-        if len(th) >= 2:
-            sol = np.linalg.lstsq(np.column_stack([np.cos(th), -np.sin(th)]), y, rcond=None)[0]
-            d0s.append(sol[0])
-            zd.append(sol[1])
-    zs, zd, d0s = np.array(zs), np.array(zd), np.array(d0s)
-    print(f"  z from the noisy streams ({draws} noise draws; d0 known): bias "
-          f"{1000 * (zs.mean() - z):+.2f} mm, sd {1000 * zs.std():.2f} mm")
-    if len(zd):
-        print(f"  (d0, z) jointly from {len(segs)} holds: bias {1000 * (d0s.mean() - d0):+.2f} / "
-              f"{1000 * (zd.mean() - z):+.2f} mm, sd {1000 * d0s.std():.2f} / "
-              f"{1000 * zd.std():.2f} mm")
+    for how in ("tip centre + r F/|F|", "tip centre + r face normal"):
+        zs, zd, d0s = [], [], []
+        for _ in range(draws):
+            rn = redraw(r, world, rng)
+            rot_n = quat_to_mats(rn.marker_quat)
+            cp = (rn.contact_point_estimate() if how.endswith("|F|")
+                  else rn.tip_pos + rn.tip_radius * rot_n[:, :, 0])  # the pushed -x face
+            est = []
+            for i, j in segs:
+                mt, _ = edge_moments(rot_n[i:j], rn.marker_pos[i:j], cp[i:j],
+                                     rn.tip_force[i:j], com_b, mass, half)
+                est.append((_tilt(rot_n[i:j], rot_n[0]).mean(), mt.mean()))
+            th, mt = np.array(est).T
+            y = mt / (mass * GRAVITY)  # = d0 cos(theta) - z sin(theta)
+            zs.append(np.mean((d0 * np.cos(th) - y) / np.sin(th)))
+            if len(th) >= 2:
+                a = np.column_stack([np.cos(th), -np.sin(th)])
+                sol = np.linalg.lstsq(a, y, rcond=None)[0]
+                d0s.append(sol[0])
+                zd.append(sol[1])
+        zs, zd, d0s = np.array(zs), np.array(zd), np.array(d0s)
+        print(f"  contact point = {how}, {draws} noise draws: z with d0 known: bias "
+              f"{1000 * (zs.mean() - z):+.2f} mm, sd {1000 * zs.std():.2f} mm", end="")
+        if len(zd):
+            print(f"; (d0, z) jointly: bias {1000 * (d0s.mean() - d0):+.2f} / "
+                  f"{1000 * (zd.mean() - z):+.2f} mm, sd {1000 * d0s.std():.2f} / "
+                  f"{1000 * zd.std():.2f} mm")
     for sig_f in (0.05 / np.sqrt(5), 0.1):
         per = [h * sig_f / (mass * GRAVITY * np.sin(th)) for th, h in rows]
         print(f"  formula sigma_z = h sigma_F / (m g sin theta) at sigma_F = {sig_f:.3f} N: "
@@ -213,17 +202,19 @@ def measure_release(name, draws):
     speed_scale = np.abs(np.einsum("ti,ti->t", r.true_omega, axis))[sl].max() * np.linalg.norm(
         rc[start])
     rebound = theta[landed + 5:].max() if landed + 5 < len(theta) else 0.0
-    print(f"\n[release] {name}: released at {theta[start]:.3f} rad, fall {(landed - start) * dt:.3f} s"
-          f" (tip off the object: {not r.contact[sl].any()})")
-    print(f"  edge speed during the fall: max horizontal {1000 * np.linalg.norm(v_edge[sl, :2], axis=1).max():.2f} mm/s,"
-          f" vertical {1000 * np.abs(v_edge[sl, 2]).max():.2f} mm/s (COM-edge speed scale "
-          f"{1000 * speed_scale:.0f} mm/s); largest tilt after landing (rocking onto the other edge, then back) "
-          f"{np.rad2deg(rebound):.2f} deg")
+    print(f"\n[release] {name}: released at {theta[start]:.3f} rad, fall "
+          f"{(landed - start) * dt:.3f} s (tip off the object: {not r.contact[sl].any()})")
+    edge_h = np.linalg.norm(v_edge[sl, :2], axis=1).max()
+    print(f"  edge speed during the fall: max horizontal {1000 * edge_h:.2f} mm/s, vertical "
+          f"{1000 * np.abs(v_edge[sl, 2]).max():.2f} mm/s (COM-edge speed scale "
+          f"{1000 * speed_scale:.0f} mm/s); largest tilt after landing (rocking onto the "
+          f"other edge, then back) {np.rad2deg(rebound):.2f} deg")
     inner = slice(start + 1, landed - 2)  # without the release and the impact samples
     rel = (alpha_true[inner] - pred[inner]) / np.abs(pred[inner])
     print(f"  true alpha against M_g / I_edge: median |rel. error| {np.median(np.abs(rel)):.4f}, "
-          f"95th pct {np.percentile(np.abs(rel), 95):.4f}; alpha {alpha_true[sl].min():.1f}..{alpha_true[sl].max():.1f}"
-          f" rad/s^2; I_edge {i_edge[start]:.2e} kg m^2, I about the COM along the axis "
+          f"95th pct {np.percentile(np.abs(rel), 95):.4f}; alpha "
+          f"{alpha_true[sl].min():.1f}..{alpha_true[sl].max():.1f} rad/s^2; I_edge "
+          f"{i_edge[start]:.2e} kg m^2, I about the COM along the axis "
           f"{axis[start] @ i_world[start] @ axis[start]:.2e}")
     rng = np.random.default_rng(2)
     cfg = ExperimentConfig()
@@ -237,7 +228,8 @@ def measure_release(name, draws):
                                       np.asarray(world.noise.marker_rot) * sc, half_window=hw,
                                       rotation_noise_frame="body")
             k0, k1 = start // block, landed // block
-            inside = [k for k in range(k0, k1) if kin.window[k, 0] >= k0 and kin.window[k, 1] <= k1]
+            inside = [k for k in range(k0, k1)
+                      if kin.window[k, 0] >= k0 and kin.window[k, 1] <= k1]
             for k in inside:
                 t = k * block + block // 2
                 est = axis[t] @ kin.alpha[k]
@@ -247,11 +239,13 @@ def measure_release(name, draws):
             errs = np.array(errs)
             print(f"  alpha from noisy poses ({1000 * block * dt:.0f} ms samples, +-{hw}): "
                   f"{len(errs) // draws} instants with the fit window inside the fall; "
-                  f"I_edge relative error median {np.median(errs):+.3f}, sd {errs.std():.3f} "
+                  f"fitted alpha / (M_g / I_edge) - 1 (the relative error of I_edge, sign "
+                  f"reversed): median {np.median(errs):+.3f}, sd {errs.std():.3f} "
                   f"(fit sd {np.median(sds):.3f})")
         else:
             print(f"  alpha from noisy poses ({1000 * block * dt:.0f} ms samples, +-{hw}): "
-                  f"no instant has its fit window ({(2 * hw + 1) * block * dt:.2f} s) inside the fall")
+                  f"no instant has its fit window ({(2 * hw + 1) * block * dt:.2f} s) "
+                  "inside the fall")
     share = 1.0 - (axis[start] @ i_world[start] @ axis[start]) / i_edge[start]
     print(f"  m r^2 is {share:.2f} of I_edge: a relative error eps on I_edge is "
           f"{1 / (1 - share):.1f} eps on the axis' COM inertia (with m and r known)")

@@ -357,10 +357,11 @@ def _excite(rec: Recorder, b: Behaviour, ray: Ray, motion: Motion, dt: float, le
     """The push of a ``"v0.2"`` kind (:mod:`poke_gym.sim.excitation`)."""
     if b.kind == "slide_aimed":
         _push(rec, ray, push_steps("slide", motion, dt), lead)
-    elif b.kind in ("spin", "turn"):
-        steps = (ex.spin_steps(motion.push_speed, motion.slide_top_speed, dt)
-                 if b.kind == "spin" else push_steps("slide", motion, dt))
-        _push(rec, ray, steps, lead)
+    elif b.kind == "spin":
+        _push(rec, ray, ex.spin_steps(motion.push_speed, motion.slide_top_speed, dt), lead)
+    elif b.kind == "turn":  # the per-axis force limits allow f_max / max(|u_x|, |u_y|)
+        _push(rec, ray, push_steps("slide", motion, dt),
+              lead / float(np.max(np.abs(ray.direction[:2]))))
     elif b.kind == "topple_hold":
         ex.hold_topple(rec, ray.direction, ray.depth, motion.push_speed,
                        motion.topple_distance, dt, lead)

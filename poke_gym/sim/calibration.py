@@ -1,7 +1,9 @@
 """How closely the contact model follows Coulomb friction (figures for docs/sim.md).
 
 Two measurements on a box resting on the table, with the tip parked away and a horizontal
-force applied at the box's centre of mass through ``xfrc_applied``:
+force applied at the box's centre of mass through ``xfrc_applied``
+(and the setups of the physics checks of ``benchmarks.identifiability``: :func:`layered_box`,
+:func:`square_up`):
 
 - **creep**: under a sub-threshold force ``ratio * mu * m * g`` (ratio < 1) Coulomb friction
   holds the box still; the soft contact lets it creep. We report the displacement.
@@ -11,12 +13,17 @@ force applied at the box's centre of mass through ``xfrc_applied``:
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import mujoco
 import numpy as np
 
 from poke_gym.sim.errors import check_stable
 from poke_gym.sim.parts import ObjectSpec, Part
 from poke_gym.sim.scene import SceneConfig, SceneIndex, parked_scene
+
+if TYPE_CHECKING:
+    from poke_gym.sim.world import PokeWorld
 
 GRAVITY = 9.81
 
@@ -26,6 +33,38 @@ def calibration_box(mu: float, mass: float = 1.0,
     """A box with its marker at the box centre, for the friction measurements."""
     return ObjectSpec((Part("box", np.array(half), np.zeros(3), np.array([1.0, 0, 0, 0]),
                             mass),), mu, family="box", name="calibration_box")
+
+
+def layered_box(half: tuple[float, float, float], masses: tuple[float, float],
+                mu: float = 0.9, axis: int = 2) -> ObjectSpec:
+    """A box of two homogeneous halves along body ``axis`` (marker at the box centre).
+
+    Parameters
+    ----------
+    half : (3,) half-extents, m.
+    masses : masses of the lower and upper half along ``axis`` (negative, positive side), kg.
+    mu : table friction.
+    axis : 0, 1 or 2: the COM sits ``(m_1 - m_0) / (m_0 + m_1) * half[axis] / 2`` from the
+        centre along it.
+    """
+    size = np.array(half, dtype=np.float64)
+    size[axis] *= 0.5
+    offset = np.zeros(3)
+    offset[axis] = size[axis]
+    parts = tuple(Part("box", size.copy(), sign * offset, np.array([1.0, 0, 0, 0]), m)
+                  for sign, m in ((-1.0, masses[0]), (1.0, masses[1])))
+    return ObjectSpec(parts, mu, family="box", name="layered_box")
+
+
+def square_up(world: PokeWorld) -> PokeWorld:
+    """Put the world's object at the origin at yaw 0, at rest (its marker frame world-aligned
+    when it rests in it): a push along +x tips a box about its +x bottom edge."""
+    a, v = world.index.obj_qpos, world.index.obj_dof
+    world.data.qpos[a:a + 2] = 0.0
+    world.data.qpos[a + 3:a + 7] = world.obj.rest_quat
+    world.data.qvel[v:v + 6] = 0.0
+    mujoco.mj_forward(world.model, world.data)
+    return world
 
 
 def _setup(obj: ObjectSpec, config: SceneConfig | None
