@@ -272,7 +272,7 @@ def measure_spin(name, draws):
         com = np.einsum("tij,j->ti", rot, com_b) + r.true_marker_pos
         izz = np.einsum("tij,jk,tlk->til", rot, i_body, rot)[:, 2, 2]
         spinning = r.contact & (np.abs(r.true_omega[:, 2]) > 0.5) & (_tilt(rot, rot[0]) < 0.02)
-        ratios, inside = [], 0
+        ratios, inside, excess = [], 0, []
         idx = np.flatnonzero(spinning)[::10]
         for t in idx:
             fp = (np.einsum("ij,kj->ki", rot[t], bottom) + r.true_marker_pos[t])[:, :2]
@@ -281,8 +281,11 @@ def measure_spin(name, draws):
             normal = mass * (GRAVITY + r.true_acceleration[t, 2]) - r.true_tip_force[t, 2]
             lo, hi = normal * rows[:, 5].min(), normal * rows[:, 5].max()
             tau_tip = np.cross(r.true_contact_point[t] - com[t], r.true_tip_force[t])[2]
-            tau_table = izz[t] * r.true_alpha[t, 2] - tau_tip
+            i_w = rot[t] @ i_body @ rot[t].T  # Euler's equation about the COM, z row
+            euler = i_w @ r.true_alpha[t] + np.cross(r.true_omega[t], i_w @ r.true_omega[t])
+            tau_table = euler[2] - tau_tip
             inside += lo - 1e-3 <= tau_table <= hi + 1e-3
+            excess.append(max(tau_table - hi, lo - tau_table, 0.0) / max(hi, -lo))
             ratios.append(abs(izz[t] * r.true_alpha[t, 2]) / (hi - lo))
         ratios = np.array(ratios)
         errs = []
@@ -301,7 +304,8 @@ def measure_spin(name, draws):
               f"{np.median(np.abs(r.true_alpha[spinning, 2])):.0f} rad/s^2 (true, 2 ms); "
               f"izz |alpha_z| / friction-torque width: median {np.median(ratios):.2f}, "
               f"90th pct {np.percentile(ratios, 90):.2f}; true table torque inside the hull's "
-              f"interval at {inside} / {len(idx)} instants")
+              f"interval at {inside} / {len(idx)} instants (largest excess "
+              f"{100 * max(excess):.1f}% of the bound)")
         print(f"    fitted alpha_z (100 Hz, +-10): |fit - true| median "
               f"{np.median(np.abs(e[:, 0] - e[:, 1])):.1f} rad/s^2, fit sd median "
               f"{np.median(e[:, 2]):.1f}; |fitted alpha_z| median {np.median(np.abs(e[:, 0])):.1f}")

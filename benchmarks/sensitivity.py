@@ -8,11 +8,14 @@ Usage::
 Per object (``UnknownObjectPoke-v0``, ``reset(seed=seed + k)``, the same random object for
 every kind) and per behaviour kind of the library: ``--repeats`` experiments of that kind
 only (its behaviours cycled in a seeded random order), then the final width ratio of each of
-the 11 parameters (interval width over the prior's, 1: nothing learned). Prints, per kind,
-the median width ratio over the objects, and for the six inertia terms also the
-*mass-only reference*: the width the prior conditioned on the final mass interval already
-has (prior samples with the mass inside the final interval; their range over the prior's),
-because the inertia's support scales with the mass.
+the 11 parameters (interval width over the prior's support, 1: nothing learned). Prints, per
+kind, the median width ratio over the objects, and for the six inertia terms also the
+*mass-only reference*: the width that the final mass interval alone explains, because the
+inertia's support scales with the mass. It is the filter's own width before any data, times
+the shrink of the prior conditioned on the final mass interval (the range of prior samples
+with the mass inside it over the range of all prior samples): a term beats it only with
+information about the inertia itself. (The inertia's width ratio starts below 1: the
+support's inertia ranges are outer bounds.)
 
 The env's library is ``"v0"``; with ``--library v0.2`` the harness puts that library into the
 env's world after each reset (the env's action space follows it), and aims each
@@ -96,6 +99,7 @@ def run_kind(seed: int, kind: str, library: str, repeats: int, particles: int
     u = env.unwrapped
     if library != u.world.library:
         _use_library(u, library)
+    w0 = u.filter.width_ratios()  # before any data (the inertia's are below 1)
     picks = [b.index for b in u.world.behaviours if b.kind == kind]
     order = np.random.default_rng(seed).permutation(picks)
     t0 = time.perf_counter()
@@ -107,6 +111,8 @@ def run_kind(seed: int, kind: str, library: str, repeats: int, particles: int
             break
     ref = mass_only_reference(u.prior, tuple(info["intervals"]["mass"]),
                               np.random.default_rng(seed + 1))
+    full = mass_only_reference(u.prior, (-np.inf, np.inf), np.random.default_rng(seed + 1))
+    ref = {k: w0[k] * ref[k] / full[k] for k in INERTIA}
     env.close()
     return {"seed": seed, "kind": kind, "library": library, "width_ratio":
             dict(info["width_ratios"]), "mass_only": ref, "observations": n_obs,
