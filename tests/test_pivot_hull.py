@@ -18,7 +18,7 @@ from poke_gym.belief.hull_generators import hull_generators
 from poke_gym.belief.observation import Observation
 from poke_gym.mechanics.pivot import contact_footprint, contact_slip, pivot_generators
 from poke_gym.mechanics.wrench import friction_generators, wrenches_from_generators
-from tests.test_wrench import hull_residual, material_velocity, point_wrenches
+from tests.test_wrench import hull_residual, point_wrenches, true_frictions
 
 RES = 16
 
@@ -45,20 +45,6 @@ def _true_contact(nominal, err, rng, n):
 def _com(nominal, rng):
     c = nominal[:, :2].mean(axis=0) + rng.normal(scale=0.04, size=2)
     return np.array([*c, rng.uniform(0.02, 0.2)])
-
-
-def _frictions(x, com, mu, v, w, rng):
-    """MPD friction per unit pressure at table points x: -mu u/|u| where moving, anywhere on
-    the rim where at rest (|u| below 1e-9 of the speed scale)."""
-    ang = rng.uniform(0, 2 * np.pi, len(x))
-    t = mu * np.column_stack([np.cos(ang), np.sin(ang)])
-    if v is None:
-        return t
-    u = material_velocity(x, com, v, w)
-    speed = np.linalg.norm(u, axis=1)
-    moving = speed > 1e-9 * (np.linalg.norm(v) + np.linalg.norm(w))
-    t[moving] = -mu * u[moving] / speed[moving, None]
-    return t
 
 
 def _motion(case, true, com, rng):
@@ -99,7 +85,7 @@ def test_pivot_hull_is_sound(shape, case, err):
         phi = pivot_generators(nominal, v, w, reference=None if v is None else com,
                                position_error=err, resolution=RES)
         rows = wrenches_from_generators(phi, com[None], np.array([mu]))[0]
-        pw = point_wrenches(x, _frictions(x, com, mu, v, w, rng), com)
+        pw = point_wrenches(x, true_frictions(x, com, mu, v, w, rng), com)
         weights = rng.exponential(size=(4, len(pw)))
         mixtures = (weights / weights.sum(axis=1, keepdims=True)) @ pw
         for wr in np.vstack([pw, mixtures]):
@@ -202,7 +188,7 @@ def test_filter_takes_a_pivot_footprint_without_special_cases():
     gens = hull_generators(obs, resolution=RES)
     rows = wrenches_from_generators(gens.features, com[None], np.array([mu]))[0]
     x = nominal[:, :2]
-    for wr in point_wrenches(x, _frictions(x, com, mu, None, None, rng), com):
+    for wr in point_wrenches(x, true_frictions(x, com, mu, None, None, rng), com):
         assert hull_residual(rows, wr) <= 1e-6
 
 

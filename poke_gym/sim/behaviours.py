@@ -35,9 +35,9 @@ gives the constant-speed slide of ``push_distance``. Topples push ``topple_dista
 ``push_speed``.
 
 Two libraries (:data:`LIBRARIES`): ``"v0"`` (the default, 47 behaviours, the one the env's
-measured figures use) and ``"v0.2"`` (48), which trades the off-centre topples, five slides
-and four probes for the kinds of :mod:`poke_gym.sim.excitation` (held topples, releases,
-spins, turning pushes, aimed slides); docs/sim.md lists both.
+measured figures use) and ``"v0.2"`` (48), which trades the off-centre topples and four top
+probes for the kinds of :mod:`poke_gym.sim.excitation` (held topples, releases, spins,
+turning pushes) and makes the centred slides aimed slides; docs/sim.md lists both.
 """
 
 from __future__ import annotations

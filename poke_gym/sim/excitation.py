@@ -26,6 +26,8 @@ read the tracker's, whose noise of 2 mrad is far below the tolerances used here)
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -110,6 +112,24 @@ def _advance(rec: Recorder, direction: NDArray[np.float64], target: NDArray[np.f
     return target, float(force @ direction)
 
 
+def _arc_push(rec: Recorder, direction: NDArray[np.float64], depth: float, step: float,
+              distance: float, lead: float
+              ) -> Iterator[tuple[NDArray[np.float64], float, float]]:
+    """Leashed steps along the contact point's arc (:func:`arc_direction`) for ``distance``;
+    after each, yield the target (3,), the push force along the step (N) and the tilt (rad).
+    A consumer may step the recorder between yields (a hold at the yielded target)."""
+    start = object_quat(rec)
+    target = rec.tip()
+    height = float(target[2])
+    travelled, tilt = 0.0, 0.0
+    while travelled < distance:
+        target, push = _advance(rec, arc_direction(direction, depth, height, tilt), target,
+                                step, lead)
+        travelled += step
+        tilt = tilt_from(rec, start)
+        yield target, push, tilt
+
+
 def hold_topple(rec: Recorder, direction: NDArray[np.float64], depth: float, speed: float,
                 distance: float, dt: float, lead: float,
                 tilts: tuple[float, ...] = HOLD_TILTS, hold_time: float = HOLD_TIME
@@ -136,17 +156,10 @@ def hold_topple(rec: Recorder, direction: NDArray[np.float64], depth: float, spe
     -------
     The tilts (rad) at which the push held, in order (the true tilt when each hold began).
     """
-    start = object_quat(rec)
-    target = rec.tip()
-    height = float(target[2])
     held: list[float] = []
-    peak, travelled, tilt, k = 0.0, 0.0, 0.0, 0
-    while k < len(tilts) and travelled < distance:
-        step_dir = arc_direction(direction, depth, height, tilt)
-        target, push = _advance(rec, step_dir, target, speed * dt, lead)
-        travelled += speed * dt
+    peak, k = 0.0, 0
+    for target, push, tilt in _arc_push(rec, direction, depth, speed * dt, distance, lead):
         peak = max(peak, push)
-        tilt = tilt_from(rec, start)
         near_tip = peak > 0.0 and push < HOLD_FORCE_FRACTION * peak and tilt > 0.5 * tilts[0]
         if near_tip and held and tilt < held[-1] + 0.25 * tilts[0]:
             break
@@ -155,6 +168,8 @@ def hold_topple(rec: Recorder, direction: NDArray[np.float64], depth: float, spe
             for _ in range(int(round(hold_time / dt))):
                 rec.step(target)
             k = len(tilts) if near_tip else k + 1
+        if k == len(tilts):
+            break
     return held
 
 
@@ -165,30 +180,18 @@ def release(rec: Recorder, direction: NDArray[np.float64], depth: float, speed: 
 
     Parameters
     ----------
-    rec : recorder (the tip is in contact with the object).
-    direction : (3,) unit horizontal world push direction.
-    depth : the object's extent along the push, m.
-    speed : push speed, m/s.
-    distance : largest push distance, m.
+    rec, direction, depth, speed, distance, dt, lead : as :func:`hold_topple`.
     back : how far the tip command jumps back along ``-direction`` beyond the face's return
         (``height * tilt``), m.
-    dt : timestep, s.
-    lead : largest command lead over the tip, m.
 
     Returns
     -------
     The tilt at the release, rad.
     """
-    start = object_quat(rec)
-    target = rec.tip()
-    height = float(target[2])
-    peak, travelled, tilt = 0.0, 0.0, 0.0
-    while travelled < distance:
-        step_dir = arc_direction(direction, depth, height, tilt)
-        target, push = _advance(rec, step_dir, target, speed * dt, lead)
-        travelled += speed * dt
+    height = float(rec.tip()[2])
+    peak, tilt = 0.0, 0.0
+    for _, push, tilt in _arc_push(rec, direction, depth, speed * dt, distance, lead):
         peak = max(peak, push)
-        tilt = tilt_from(rec, start)
         if tilt >= RELEASE_TILT or (tilt > 0.02 and push < RELEASE_FORCE_FRACTION * peak):
             break
     # the pushed face comes back by about height * tilt as the object falls: clear it
