@@ -3,7 +3,8 @@
 Usage::
 
     python -m benchmarks.env_coverage --episodes 30 --experiments 20 --particles 256 \\
-        [--seed 0] [--json OUT] [--workers 1]
+        [--seed 0] [--json OUT] [--workers 1] [--backend local|ray [--address ADDR]] \\
+        [--out DIR]
 
 Per episode: ``UnknownObjectPoke-v0`` on a random object (``reset(seed=seed + episode)``),
 ``--experiments`` uniformly random behaviours (drawn from a generator seeded the same way),
@@ -11,17 +12,23 @@ then the final intervals against the truth. Prints, per parameter, the fraction 
 whose truth lies inside the final 95% interval and the median final width ratio (interval
 width over the prior's), and checks the targets: coverage >= 95% for mass, mu, com_x, com_y,
 com_z; median width ratio <= 0.40 for mass, mu, com_x, com_y.
+
+Episodes run through :mod:`training.runner` (local processes or Ray tasks, a progress bar);
+with ``--out DIR`` each finished episode is stored under ``DIR`` and a rerun resumes.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import time
-from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
+from tqdm import tqdm
+
+from training import results_io
+from training.runner import BACKENDS, Backend, run_episodes
 
 COVERAGE_PARAMS = ("mass", "mu", "com_x", "com_y", "com_z")
 WIDTH_PARAMS = ("mass", "mu", "com_x", "com_y")
@@ -62,6 +69,35 @@ def run_episode(seed: int, experiments: int, particles: int,
     }
 
 
+@dataclass(frozen=True)
+class CoverageEpisode:
+    """One episode of the study (a :mod:`training.runner` spec)."""
+
+    seed: int
+    experiments: int
+    particles: int
+    glue: tuple[tuple[str, Any], ...] = ()
+
+    @property
+    def name(self) -> str:
+        return f"s{self.seed}"
+
+    def key(self) -> dict[str, Any]:
+        return {**asdict(self), "glue": dict(self.glue)}
+
+
+def coverage_episode(spec: CoverageEpisode) -> list[dict[str, Any]]:
+    """The runner's episode function: :func:`run_episode` as a one-row list."""
+    return [run_episode(spec.seed, spec.experiments, spec.particles, dict(spec.glue))]
+
+
+def _report(spec: CoverageEpisode, rows: list[dict[str, Any]]) -> None:
+    r = rows[0]
+    tqdm.write(f"seed {r['seed']}: steps {r['steps']} obs {r['n_observations']} "
+               f"{r['seconds']:.0f}s out={[k for k in COVERAGE_PARAMS if not r['inside'][k]]}"
+               f" w={ {k: round(r['width_ratio'][k], 2) for k in WIDTH_PARAMS} }")
+
+
 def summarise(runs: list[dict[str, Any]]) -> dict[str, Any]:
     """Coverage and median width ratio per parameter, and the target checks."""
     names = list(runs[0]["inside"])
@@ -84,22 +120,23 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     p.add_argument("--experiments", type=int, default=20)
     p.add_argument("--particles", type=int, default=256)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--workers", type=int, default=None,
+                   help="local processes (default 1), or CPUs of a local Ray instance")
+    p.add_argument("--backend", choices=BACKENDS, default="local")
+    p.add_argument("--address", default=None, help="ray: the cluster to join")
+    p.add_argument("--out", default=None, help="episode store: a rerun resumes from it")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--json", type=str, default=None)
     p.add_argument("--tilt-max", type=float, default=None,
                    help="ExperimentConfig.tilt_max, rad (a large value disables the tilt drop)")
     p.add_argument("--guard", type=int, default=None, help="ExperimentConfig.guard, samples")
     a = p.parse_args(argv)
     glue = {k: v for k, v in (("tilt_max", a.tilt_max), ("guard", a.guard)) if v is not None}
-    seeds = [a.seed + i for i in range(a.episodes)]
-    runs = []
-    with ProcessPoolExecutor(max(a.workers, 1)) as ex:
-        for r in ex.map(run_episode, seeds, [a.experiments] * len(seeds),
-                        [a.particles] * len(seeds), [glue] * len(seeds)):
-            runs.append(r)
-            print(f"seed {r['seed']}: steps {r['steps']} obs {r['n_observations']} "
-                  f"{r['seconds']:.0f}s out={[k for k in COVERAGE_PARAMS if not r['inside'][k]]}"
-                  f" w={ {k: round(r['width_ratio'][k], 2) for k in WIDTH_PARAMS} }", flush=True)
+    specs = [CoverageEpisode(a.seed + i, a.experiments, a.particles, tuple(sorted(glue.items())))
+             for i in range(a.episodes)]
+    runs = [rows[0] for rows in run_episodes(
+        coverage_episode, specs, a.out, Backend(a.backend, a.workers, a.address),
+        progress=not a.no_progress, desc="env_coverage", on_result=_report)]
     out = summarise(runs)
     print(f"{'parameter':>10} {'coverage':>9} {'median width':>13}")
     for k in out["coverage"]:
@@ -108,8 +145,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
           f"unstable episodes: {out['unstable_episodes']}, "
           f"{out['seconds_per_step']:.2f} s per step")
     if a.json:
-        with open(a.json, "w") as fh:
-            json.dump({"summary": out, "runs": runs}, fh, indent=1)
+        results_io.write_json(a.json, {"summary": out, "runs": runs})
     return out
 
 

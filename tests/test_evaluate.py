@@ -369,7 +369,7 @@ def test_bad_settings_raise(tmp_path: pathlib.Path, kw: dict, match: str) -> Non
 def test_failing_episode_is_named_and_others_are_kept(tmp_path: pathlib.Path) -> None:
     cfg = _cfg(tmp_path, agents=("first",), objects=("box-0", "prism-0"), episodes=1,
                env_factory="test_evaluate:make_broken_env")
-    with pytest.raises(ev.EpisodeFailed, match=r"object=prism-0.*com_z"):
+    with pytest.raises(ev.EpisodeFailed, match=r"first__prism-0__s0.*com_z"):
         ev.evaluate(cfg)
     # inline order: box-0 ran (and was stored) before prism-0 failed
     stored = sorted(p.name for p in (tmp_path / "episodes").glob("*.json"))

@@ -3,11 +3,13 @@
 Every agent runs ``--episodes`` episodes on every object of a named, fixed object set; the
 episode of object ``o`` and seed index ``i`` resets the env with the same seed for every agent
 (derived from ``--seed``, the object's name and ``i``), so agents face identical objects,
-initial poses and prior beliefs. Episodes run in parallel processes (``--workers``; spawn
-context; ``--workers 1`` runs inline), each stored as its own small file under
-``DIR/episodes/`` as soon as it finishes, so an interrupted run resumes where it stopped.
-Then ``DIR/results.csv``, ``DIR/summary.md``, ``DIR/width.png`` and ``DIR/parameters.png``
-are rebuilt from the stored episodes. See ``docs/evaluate.md``.
+initial poses and prior beliefs. Episodes run through :mod:`training.runner`: in local
+processes (``--backend local``, the default: ``--workers`` spawned processes, 1 = inline) or
+as Ray tasks (``--backend ray [--address ADDR]``, ``docs/cluster.md``), each stored as its
+own small file under ``DIR/episodes/`` as soon as it finishes, so an interrupted run resumes
+where it stopped. Then ``DIR/results.csv``, ``DIR/summary.md`` and the plots are rebuilt
+from the stored episodes; ``results.csv`` is the same, byte for byte, on either backend.
+See ``docs/evaluate.md``.
 
 Example::
 
@@ -18,26 +20,22 @@ Example::
 from __future__ import annotations
 
 import argparse
-import contextlib
 import importlib
-import multiprocessing
-import os
 import pathlib
 import re
 import zlib
-from collections.abc import Callable, Iterator, Mapping, Sequence
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from tqdm import tqdm
 
 from agents.registry import AgentNotAvailable, available_agents, make_agent
 from poke_gym import PARAMETER_NAMES
 from training import results_io
-from training.stats import comparison_tables
+from training.runner import BACKENDS, Backend, run_episodes
+from training.runner import EpisodeFailed as EpisodeFailed  # raised by evaluate()
 
 FAMILIES: tuple[str, ...] = ("box", "cylinder", "prism", "composite")
 """Families of the built-in object set (``poke_gym.sim.FAMILIES``)."""
@@ -115,7 +113,7 @@ def resolve(path: str) -> Callable[..., Any]:
 # --- one episode ---------------------------------------------------------------------------------
 @dataclass(frozen=True)
 class EpisodeTask:
-    """Everything a worker needs to run and store one episode (picklable)."""
+    """Everything a worker needs to run one episode (picklable; a runner spec)."""
 
     agent: str
     obj: str
@@ -124,7 +122,6 @@ class EpisodeTask:
     experiments: int
     n_particles: int
     env_factory: str
-    out: str
 
     def seeds(self) -> tuple[int, int]:
         """(env reset seed, agent seed): the same for every agent on this object and index."""
@@ -136,13 +133,12 @@ class EpisodeTask:
     def key(self) -> dict[str, Any]:
         """What the stored result depends on (compared on resume)."""
         env_seed, agent_seed = self.seeds()
-        d = asdict(self)
-        d.pop("out")
-        d.update(env_seed=env_seed, agent_seed=agent_seed)
-        return d
+        return {**asdict(self), "env_seed": env_seed, "agent_seed": agent_seed}
 
-    def path(self) -> pathlib.Path:
-        return results_io.episode_path(self.out, self.agent, self.obj, self.seed_index)
+    @property
+    def name(self) -> str:
+        """``<agent>__<object>__s<seed index>``: the episode file's stem."""
+        return results_io.episode_name(self.agent, self.obj, self.seed_index)
 
 
 def _interval(info: Mapping[str, Any], name: str, where: str) -> tuple[float, float]:
@@ -245,13 +241,6 @@ def run_episode(task: EpisodeTask) -> list[dict[str, Any]]:
     return rows
 
 
-def run_and_store(task: EpisodeTask) -> str:
-    """Worker entry point: run one episode and store it atomically; returns the file path."""
-    rows = run_episode(task)
-    results_io.write_episode(task.path(), task.key(), rows)
-    return str(task.path())
-
-
 # --- the whole comparison -------------------------------------------------------------------------
 @dataclass(frozen=True)
 class EvalConfig:
@@ -263,18 +252,21 @@ class EvalConfig:
     experiments: int
     seed: int
     out: pathlib.Path
-    workers: int = 1
+    workers: int | None = None
     n_particles: int = 256
     env_factory: str = DEFAULT_ENV_FACTORY
     n_boot: int = 2000
     progress: bool = True
     plots: bool = True
+    backend: str = "local"
+    address: str | None = None
 
     def validate(self) -> None:
         """ValueError naming the first bad setting."""
-        for name in ("episodes", "experiments", "workers", "n_particles", "n_boot"):
+        for name in ("episodes", "experiments", "n_particles", "n_boot"):
             if int(getattr(self, name)) < 1:
                 raise ValueError(f"{name} must be at least 1, got {getattr(self, name)}")
+        self.runner_backend().validate()
         if self.seed < 0:
             raise ValueError(f"seed must be non-negative, got {self.seed}")
         if not self.agents or len(set(self.agents)) != len(self.agents):
@@ -289,72 +281,12 @@ class EvalConfig:
     def tasks(self) -> list[EpisodeTask]:
         """Every episode, in the results' order: agent, object, seed index."""
         return [EpisodeTask(a, o, i, self.seed, self.experiments, self.n_particles,
-                            self.env_factory, str(self.out))
+                            self.env_factory)
                 for a in self.agents for o in self.objects for i in range(self.episodes)]
 
-
-class EpisodeFailed(RuntimeError):
-    """An episode raised; the message names it (finished episodes stay stored)."""
-
-
-def _failed(t: EpisodeTask, exc: BaseException) -> EpisodeFailed:
-    return EpisodeFailed(f"episode agent={t.agent} object={t.obj} seed={t.seed_index} "
-                         f"failed: {exc!r}")
-
-
-_THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS",
-                "NUMBA_NUM_THREADS")
-
-
-@contextlib.contextmanager
-def _single_threaded_children() -> Iterator[None]:
-    """Spawned workers start with one BLAS/OpenMP/numba thread each (unless the user set
-    these variables): W workers on W cores, not W x cores threads."""
-    saved = {k: os.environ.get(k) for k in _THREAD_VARS}
-    for k in _THREAD_VARS:
-        os.environ.setdefault(k, "1")
-    try:
-        yield
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
-
-
-def _run_pool(pending: Sequence[EpisodeTask], workers: int, bar: tqdm) -> None:
-    ctx = multiprocessing.get_context("spawn")
-    with _single_threaded_children(), ProcessPoolExecutor(max_workers=workers,
-                                                          mp_context=ctx) as pool:
-        futures = {pool.submit(run_and_store, t): t for t in pending}
-        remaining = set(futures)
-        while remaining:
-            finished, remaining = wait(remaining, return_when=FIRST_COMPLETED)
-            for f in finished:
-                exc = f.exception()
-                if exc is not None:
-                    for r in remaining:
-                        r.cancel()
-                    raise _failed(futures[f], exc) from exc
-                bar.update()
-
-
-def _run_pending(pending: Sequence[EpisodeTask], cfg: EvalConfig, done: int) -> None:
-    bar = tqdm(total=done + len(pending), initial=done, unit="episode",
-               disable=not cfg.progress, desc="evaluate")
-    try:
-        if cfg.workers == 1 or len(pending) <= 1:
-            for t in pending:
-                try:
-                    run_and_store(t)
-                except Exception as exc:
-                    raise _failed(t, exc) from exc
-                bar.update()
-        else:
-            _run_pool(pending, min(cfg.workers, len(pending)), bar)
-    finally:
-        bar.close()
+    def runner_backend(self) -> Backend:
+        """Where the episodes run (:class:`training.runner.Backend`)."""
+        return Backend(self.backend, self.workers, self.address)
 
 
 def evaluate(cfg: EvalConfig) -> pathlib.Path:
@@ -366,26 +298,21 @@ def evaluate(cfg: EvalConfig) -> pathlib.Path:
         For bad settings.
     agents.registry.AgentNotAvailable
         If a requested agent is not implemented yet (before any episode runs).
+    training.runner.EpisodeFailed
+        If an episode raises (naming it; the finished episodes stay stored).
     """
     cfg.validate()
     resolve(cfg.env_factory)  # import it first: its module may register agents
     for a in cfg.agents:
         make_agent(a)  # fail fast, with the registry's message
     out = pathlib.Path(cfg.out)
-    (out / "episodes").mkdir(parents=True, exist_ok=True)
-    tasks = cfg.tasks()
-    pending = [t for t in tasks if results_io.read_episode(t.path(), t.key()) is None]
+    out.mkdir(parents=True, exist_ok=True)
     results_io.write_json(out / "config.json", {
         **{k: v for k, v in asdict(cfg).items() if k not in ("out", "progress", "plots")},
         "agents": list(cfg.agents), "objects": list(cfg.objects)})
-    _run_pending(pending, cfg, len(tasks) - len(pending))
-    rows = []
-    for t in tasks:
-        stored = results_io.read_episode(t.path(), t.key())
-        if stored is None:
-            raise RuntimeError(f"episode file {t.path()} is missing or stale after the run")
-        rows.extend(stored)
-    write_outputs(rows, cfg)
+    episodes = run_episodes(run_episode, cfg.tasks(), out / "episodes", cfg.runner_backend(),
+                            progress=cfg.progress, desc="evaluate")
+    write_outputs([r for rows in episodes for r in rows], cfg)
     return out
 
 
@@ -400,6 +327,8 @@ def result_columns(rows: Sequence[Mapping[str, Any]]) -> list[str]:
 
 def write_outputs(rows: Sequence[Mapping[str, Any]], cfg: EvalConfig) -> None:
     """results.csv, summary.md, width.png and parameters.png from the episodes' rows."""
+    from training.stats import comparison_tables  # not imported by the workers
+
     out = pathlib.Path(cfg.out)
     results_io.atomic_write(out / "results.csv",
                             results_io.rows_to_csv(rows, result_columns(rows)))
@@ -429,7 +358,15 @@ def build_parser() -> argparse.ArgumentParser:
                    "cylinder-0, prism-0, composite-0, box-1, ...) or comma-separated names")
     p.add_argument("--seed", type=int, default=0, help="root seed of the episodes")
     p.add_argument("--out", required=True, type=pathlib.Path, help="output directory")
-    p.add_argument("--workers", type=int, default=1, help="parallel processes (1 = inline)")
+    p.add_argument("--backend", choices=BACKENDS, default="local",
+                   help="where episodes run: local processes (default) or Ray tasks "
+                        "(docs/cluster.md)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="local: parallel processes (default 1 = inline); ray without "
+                        "--address: CPUs of the local Ray instance (default all cores)")
+    p.add_argument("--address", default=None,
+                   help="ray: the cluster to join, e.g. auto or HEAD_IP:6379 (default: start "
+                        "a local instance)")
     p.add_argument("--quick", action="store_true",
                    help="small configuration: 4 objects, 2 episodes, 5 experiments, 64 particles")
     p.add_argument("--n-particles", type=int, dest="n_particles", help="belief particles")
@@ -456,14 +393,14 @@ def config_from_args(argv: Sequence[str] | None = None) -> EvalConfig:
     return EvalConfig(tuple(agents), tuple(objects), int(val["episodes"]),
                       int(val["experiments"]), a.seed, a.out, a.workers,
                       int(val["n_particles"]), a.env_factory, a.n_boot, not a.no_progress,
-                      not a.no_plots)
+                      not a.no_plots, a.backend, a.address)
 
 
 def main(argv: Sequence[str] | None = None) -> None:
     cfg = config_from_args(argv)
     try:
         out = evaluate(cfg)
-    except (AgentNotAvailable, ValueError) as exc:
+    except (AgentNotAvailable, ValueError, ImportError) as exc:
         raise SystemExit(f"python -m training.evaluate: error: {exc}") from None
     names = ["results.csv", "summary.md"] + (["width.png", "parameters.png"] if cfg.plots else [])
     print("wrote " + ", ".join(str(out / n) for n in names))

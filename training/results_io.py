@@ -42,12 +42,19 @@ def check_name(kind: str, name: str) -> str:
     return name
 
 
-def episode_path(out_dir: str | os.PathLike[str], agent: str, obj: str, seed: int
-                 ) -> pathlib.Path:
-    """``DIR/episodes/<agent>__<object>__s<seed>.json``."""
+def episode_name(agent: str, obj: str, seed: int) -> str:
+    """``<agent>__<object>__s<seed>``, the stem of a comparison's episode file."""
     check_name("agent", agent)
     check_name("object", obj)
-    return pathlib.Path(out_dir) / "episodes" / f"{agent}__{obj}__s{int(seed)}.json"
+    return f"{agent}__{obj}__s{int(seed)}"
+
+
+def episode_file(store: str | os.PathLike[str], name: str) -> pathlib.Path:
+    """``<store>/<name>.json``; ValueError for a name that is not safe in a file name."""
+    if not isinstance(name, str) or not _SAFE.match(name) or name.startswith("."):
+        raise ValueError(f"episode name {name!r} must be letters, digits and _.+- "
+                         "(not starting with '.')")
+    return pathlib.Path(store) / f"{name}.json"
 
 
 def write_episode(path: pathlib.Path, key: Mapping[str, Any], rows: Sequence[Row]) -> None:
@@ -55,7 +62,7 @@ def write_episode(path: pathlib.Path, key: Mapping[str, Any], rows: Sequence[Row
 
     Parameters
     ----------
-    path : from :func:`episode_path`.
+    path : from :func:`episode_file`.
     key : what the episode's result depends on (agent, object, seed, settings); a rerun reuses
         the file only if its key is equal.
     rows : the episode's rows (JSON-serialisable scalars).
