@@ -216,15 +216,31 @@ def test_random_agent_actions_vary_and_first_agent_is_constant(run_dir: pathlib.
     assert fst <= {0, -1}
 
 
+def _table(text: str, first: str) -> dict[str, dict[str, str]]:
+    """The markdown table whose header starts with ``| first |``: row name -> column -> cell."""
+    lines = text.splitlines()
+    start = next(i for i, ln in enumerate(lines) if ln.startswith(f"| {first} |"))
+    head = [c.strip() for c in lines[start].strip("|").split("|")]
+    out = {}
+    for ln in lines[start + 2:]:
+        if not ln.startswith("|"):
+            break
+        cells = [c.strip() for c in ln.strip("|").split("|")]
+        out[cells[0]] = dict(zip(head, cells, strict=True))
+    return out
+
+
 def test_summary_statistics_match_an_independent_computation(run_dir: pathlib.Path) -> None:
     rows = _rows(run_dir / "results.csv")
-    text = (run_dir / "summary.md").read_text()
+    table = _table((run_dir / "summary.md").read_text(), "agent")
+    finals = {}
     for agent in ("random", "first"):
         ep = [r for r in rows if r["agent"] == agent]
-        final = [float(r["width"]) for r in ep if r["experiment"] == "4"]
-        line = next(ln for ln in text.splitlines() if ln.startswith(f"| {agent} |"))
-        value = float(re.split(r"\s*\|\s*", line)[3].split()[0])
-        assert value == pytest.approx(sps.trim_mean(final, 0.25), rel=2e-3)
+        final = {(r["object"], r["seed"]): float(r["width"]) for r in ep
+                 if r["experiment"] == "4"}
+        finals[agent] = final
+        value = float(table[agent]["final width (IQM)"].split()[0])
+        assert value == pytest.approx(sps.trim_mean(list(final.values()), 0.25), rel=2e-3)
         halves = []
         for o in ("box-0", "prism-1"):
             for s in range(3):
@@ -232,11 +248,22 @@ def test_summary_statistics_match_an_independent_computation(run_dir: pathlib.Pa
                          if r["object"] == o and r["seed"] == str(s)}
                 k = next((k for k in range(1, 5) if curve[k] <= 0.5 * curve[0]), 5)
                 halves.append(k)
-        med = re.split(r"\s*\|\s*", line)[4].split()[0]
+        med = table[agent]["experiments to halve (median)"].split()[0]
         expect = float(np.median(halves))
         assert med == (">4" if expect >= 5 else f"{expect:.3g}")
+    # probability of improvement: pairs of episodes on the same object, counted by hand
+    pairs = [(a < b) + 0.5 * (a == b) for o in ("box-0", "prism-1")
+             for (oa, _), a in finals["first"].items() if oa == o
+             for (ob, _), b in finals["random"].items() if ob == o]
+    poi = float(table["first"]["P(narrower than random)"].split()[0])
+    assert poi == pytest.approx(np.mean(pairs), abs=5e-3)
+    assert table["random"]["P(narrower than random)"] == "-"
+    text = (run_dir / "summary.md").read_text()
     for p in PARAMETER_NAMES:
         assert f"| {p} |" in text
+    per_param = _table(text.split("per parameter", 2)[-1], "parameter")
+    assert set(per_param) == set(PARAMETER_NAMES) and set(per_param["mass"]) == {
+        "parameter", "first"}
 
 
 def test_reach_of_randoms_final_width_matches_the_csv(run_dir: pathlib.Path) -> None:
@@ -280,7 +307,7 @@ def test_coverage_in_summary_matches_csv(run_dir: pathlib.Path) -> None:
 
 
 def test_plots_are_png_and_no_temp_files_are_left(run_dir: pathlib.Path) -> None:
-    for name in ("width.png", "parameters.png"):
+    for name in ("width.png", "parameters.png", "agents.png"):
         assert (run_dir / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     left = [p for p in run_dir.rglob("*") if p.name.startswith(".") or p.suffix == ".tmp"]
     assert left == []

@@ -17,8 +17,8 @@ import time
 from dataclasses import dataclass
 
 import pytest
-
 import test_evaluate
+
 from training import evaluate as ev
 from training import results_io
 from training.runner import Backend, EpisodeFailed, run_episodes

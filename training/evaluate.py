@@ -326,7 +326,7 @@ def result_columns(rows: Sequence[Mapping[str, Any]]) -> list[str]:
 
 
 def write_outputs(rows: Sequence[Mapping[str, Any]], cfg: EvalConfig) -> None:
-    """results.csv, summary.md, width.png and parameters.png from the episodes' rows."""
+    """results.csv, summary.md and the plots (:mod:`training.plots`) from the rows."""
     from training.stats import comparison_tables  # not imported by the workers
 
     out = pathlib.Path(cfg.out)
@@ -402,7 +402,8 @@ def main(argv: Sequence[str] | None = None) -> None:
         out = evaluate(cfg)
     except (AgentNotAvailable, ValueError, ImportError) as exc:
         raise SystemExit(f"python -m training.evaluate: error: {exc}") from None
-    names = ["results.csv", "summary.md"] + (["width.png", "parameters.png"] if cfg.plots else [])
+    names = ["results.csv", "summary.md"] + (
+        ["width.png", "parameters.png", "agents.png"] if cfg.plots else [])
     print("wrote " + ", ".join(str(out / n) for n in names))
 
 

@@ -2,7 +2,9 @@
 
 - ``width.png``: summed normalised bound width against experiments, the IQM over episodes
   with its 95% stratified-bootstrap band, one line per agent;
-- ``parameters.png``: the same per parameter (normalised width, 1 = the prior), one panel each.
+- ``parameters.png``: the same per parameter (normalised width, 1 = the prior), one panel each;
+- ``agents.png``: one panel per agent, the IQM curve of each parameter's normalised width (so
+  that terms nothing learns cannot hide an agent's progress on the others).
 
 Both are written atomically (rendered to memory, then :func:`training.results_io.atomic_write`).
 """
@@ -79,8 +81,36 @@ def parameters_figure(tables: Mapping[str, Any], parameters: Sequence[str],
     save_figure(fig, path)
 
 
+def agents_figure(tables: Mapping[str, Any], parameters: Sequence[str],
+                  path: pathlib.Path) -> None:
+    """``agents.png``: one panel per agent, one IQM curve per parameter (shared y axis)."""
+    names = list(tables["agents"])
+    cols = min(3, len(names))
+    rows = math.ceil(len(names) / cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4.2 * cols, 3.0 * rows), sharex=True,
+                             sharey=True, squeeze=False)
+    colors = plt.get_cmap("tab10")
+    for ax, a in zip(axes.flat, names, strict=False):
+        for j, p in enumerate(parameters):
+            band = tables["agents"][a]["param"][p]
+            ax.plot(np.arange(band.value.size), band.value, color=colors(j % 10),
+                    ls=("-", "--", ":")[(j // 10) % 3], lw=1.4, label=p)
+        ax.set_title(a, fontsize=10)
+        ax.set_ylim(0.0, 1.05)
+        ax.grid(alpha=0.3)
+    for ax in list(axes.flat)[len(names):]:
+        ax.axis("off")
+    handles, labels = axes.flat[0].get_legend_handles_labels()
+    fig.legend(handles, labels, loc="center right", fontsize=8)
+    fig.supxlabel("experiments")
+    fig.supylabel("normalised width, IQM (prior = 1)")
+    fig.tight_layout(rect=(0, 0, 0.88, 1))
+    _save(fig, path)
+
+
 def write_plots(tables: Mapping[str, Any], out: pathlib.Path,
                 parameters: Sequence[str]) -> None:
-    """Write ``out/width.png`` and ``out/parameters.png``."""
+    """Write ``out/width.png``, ``out/parameters.png`` and ``out/agents.png``."""
     width_figure(tables, pathlib.Path(out) / "width.png")
     parameters_figure(tables, parameters, pathlib.Path(out) / "parameters.png")
+    agents_figure(tables, parameters, pathlib.Path(out) / "agents.png")

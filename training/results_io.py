@@ -157,6 +157,7 @@ def summary_markdown(tables: Mapping[str, Any], cfg: Any) -> str:
     k = int(tables["experiments"])
     pct = f"{100 * tables['level']:g}%"
     agents = list(tables["agents"])
+    ref = tables.get("reference")
     lines = [
         "# Planner comparison", "",
         f"Agents {', '.join(agents)}; {len(cfg.objects)} objects ({', '.join(cfg.objects)}); "
@@ -165,14 +166,19 @@ def summary_markdown(tables: Mapping[str, Any], cfg: Any) -> str:
         "Width = summed normalised bound width (sum over the 11 parameters of the 95% credal "
         "interval's width over the prior's; 11 = the prior). IQM = interquartile mean over "
         f"episodes; brackets: {pct} stratified-bootstrap confidence intervals (seeds resampled "
-        "within each object). Halving = experiments until the width is at most half the "
-        f"prior's (median; >{k} = not within the budget).", "",
-        "| agent | episodes | final width (IQM) | experiments to halve (median) |",
-        "|---|---|---|---|",
+        "within each object; rliable). Halving = experiments until the width is at most half "
+        f"the prior's (median; >{k} = not within the budget)."
+        + (f" P(narrower than {ref}) = probability of improvement: the chance that the "
+           f"agent's final width is below {ref}'s on the same object (ties count half), "
+           "averaged over the objects; 0.5 = no difference." if ref else ""), "",
+        "| agent | episodes | final width (IQM) | "
+        + (f"P(narrower than {ref}) | " if ref else "") + "experiments to halve (median) |",
+        "|---|---|---|" + ("---|" if ref else "") + "---|",
     ]
     for a in agents:
         t = tables["agents"][a]
-        lines.append(f"| {a} | {t['n_episodes']} | {_est(t['final'])} | "
+        imp = "" if not ref else (f"{_est(t['improvement'])} | " if a != ref else "- | ")
+        lines.append(f"| {a} | {t['n_episodes']} | {_est(t['final'])} | {imp}"
                      f"{_est(t['halving'], censor=k + 1)} |")
     lines += _reach_section(tables, agents, k, pct)
     lines += ["", f"## Coverage after {k} experiments", "",
@@ -196,6 +202,14 @@ def summary_markdown(tables: Mapping[str, Any], cfg: Any) -> str:
             b = tables["agents"][a]["param"][p]
             cells.append(f"{_fmt(b.value[-1])} [{_fmt(b.lo[-1])}, {_fmt(b.hi[-1])}]")
         lines.append(f"| {p} | " + " | ".join(cells) + " |")
-    lines += ["", "Plots: `width.png` (width against experiments), `parameters.png` "
-              "(per parameter).", ""]
+    others = [a for a in agents if a != ref]
+    if ref and others:
+        lines += ["", f"## P(narrower final interval than {ref}), per parameter", "",
+                  "| parameter | " + " | ".join(others) + " |", "|---|" + "---|" * len(others)]
+        for p in params:
+            lines.append(f"| {p} | " + " | ".join(
+                _est(tables["agents"][a]["param_improvement"][p]) for a in others) + " |")
+    lines += ["", "Plots: `width.png` (width against experiments), `parameters.png` (per "
+              "parameter, agents compared), `agents.png` (per agent, its parameters' curves).",
+              ""]
     return "\n".join(lines)

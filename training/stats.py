@@ -1,12 +1,34 @@
-"""Statistics of planner comparisons: IQM, stratified bootstrap confidence intervals, rates.
+"""Statistics of planner comparisons, on rliable (Agarwal et al. 2021, "Deep reinforcement
+learning at the edge of the statistical precipice").
 
-The comparison follows Agarwal et al. (2021), "Deep reinforcement learning at the edge of the
-statistical precipice": aggregate episodes by the *interquartile mean* (the mean of the middle
-half, robust to a few outlying episodes yet less noisy than the median) and report 95%
-percentile confidence intervals from a *stratified bootstrap*: every replicate resamples
-episodes (seeds) with replacement within each object, keeping the number per object, so the
-interval reflects seed-to-seed variability on this fixed set of objects and no replicate
-over-represents an object. Written here with numpy (no rliable dependency).
+Scores are arranged as rliable arranges them: ``(n_runs, n_tasks, ...)`` = (seeds, objects,
+...). Episodes are aggregated by the *interquartile mean* (``rliable.metrics.aggregate_iqm``:
+scipy's 25% ``trim_mean``), and intervals are 95% percentile intervals of a *stratified
+bootstrap* (``rliable.library.StratifiedBootstrap``: every replicate resamples the seeds with
+replacement within each object; arch's ``conf_int(method="percentile")``), so they reflect
+seed-to-seed variability on this fixed set of objects. Comparisons with a reference agent
+resample the two agents independently (``rliable.library.StratifiedIndependentBootstrap``).
+Coverage rates carry Clopper-Pearson intervals (``scipy.stats.binomtest``).
+
+Own code, and why:
+
+- :class:`StratifiedBootstrap` and :class:`IndependentStratifiedBootstrap` override only the
+  index draw. rliable draws it from numpy's global generator (``np.random.choice``) whatever
+  ``random_state`` it is given, so two runs with the same seed give different intervals
+  (``tests/test_stats.py::test_rliable_ignores_its_random_state``) unless the global
+  generator is seeded, which library code must not do. The same stratified draw is taken here
+  from the bootstrap's own generator, one index per episode for all its points (whole
+  episodes: a curve's crossing needs coherent curves; rliable draws one index per point, the
+  same distribution at each point but not a curve).
+- The IQM is rliable's (``aggregate_iqm``, scipy's ``trim_mean(x, 0.25)``; checked equal)
+  written as a sort and a slice: scipy's argument-handling wrapper took 1.2 ms of each
+  call's 1.3 ms, 90% of a bootstrap's time (8.5 s for the curves and the reach of one agent,
+  2000 replicates), the sort ~0.02 ms.
+- :func:`probability_of_improvement` is rliable's definition (checked equal to
+  ``rliable.metrics.probability_of_improvement``) written as a pair count: rliable calls
+  scipy's Mann-Whitney test once per object and replicate, 8 ms per replicate at 4 objects
+  and 45 ms at 20 (90 s for 2000 replicates of one agent), the pair count ~0.03 ms.
+- :func:`first_below`, :func:`experiments_to_reach` and the reach estimate: not in rliable.
 """
 
 from __future__ import annotations
@@ -18,11 +40,10 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+from rliable import library
 from scipy import stats as sps
 
 FloatArray = NDArray[np.float64]
-Statistic = Callable[[FloatArray], FloatArray]
-"""Maps a (n_boot, n) array of resampled values to the (n_boot,) statistics, row-wise."""
 
 
 def _finite(x: ArrayLike, what: str) -> FloatArray:
@@ -34,110 +55,79 @@ def _finite(x: ArrayLike, what: str) -> FloatArray:
     return a
 
 
-def iqm(x: ArrayLike, axis: int = -1) -> FloatArray | float:
-    """Interquartile mean: the mean after cutting ``floor(n / 4)`` values off each end.
+def _scores(x: ArrayLike, what: str) -> FloatArray:
+    a = _finite(x, what)
+    if a.ndim < 2:
+        raise ValueError(f"{what}: scores must be (n_runs, n_tasks, ...), got shape {a.shape}")
+    return a
 
-    The same convention as ``scipy.stats.trim_mean(x, 0.25)`` (and rliable's IQM).
 
-    Parameters
-    ----------
-    x : values, any shape with ``n >= 1`` along ``axis``; finite.
-    axis : axis to reduce.
+def _trimmed(a: FloatArray) -> FloatArray:
+    """IQM along axis 0: the mean after cutting ``floor(n / 4)`` values off each end."""
+    n = a.shape[0]
+    cut = int(0.25 * n)
+    return np.sort(a, axis=0)[cut:n - cut].mean(axis=0)
 
-    Returns
-    -------
-    float or array
-        ``x``'s shape without ``axis`` (a float for 1-D input).
+
+def _points(scores: FloatArray) -> FloatArray:
+    return _trimmed(scores.reshape((scores.shape[0] * scores.shape[1],) + scores.shape[2:]))
+
+
+def iqm(x: ArrayLike) -> float:
+    """Interquartile mean of all values: the mean after cutting ``floor(n / 4)`` of the ``n``
+    values off each end (rliable's ``aggregate_iqm``; checked equal to it).
 
     Raises
     ------
     ValueError
         For empty or non-finite input.
     """
-    a = np.sort(_finite(x, "iqm"), axis=axis)
-    n = a.shape[axis]
-    cut = int(0.25 * n)
-    out = np.take(a, np.arange(cut, n - cut), axis=axis).mean(axis=axis)
-    return float(out) if np.ndim(out) == 0 else out
+    return float(_trimmed(_finite(x, "iqm").ravel()))
 
 
-def _iqm_rows(x: FloatArray) -> FloatArray:
-    return np.asarray(iqm(x, axis=1))
-
-
-def _median_rows(x: FloatArray) -> FloatArray:
-    return np.median(x, axis=1)
-
-
-def _mean_rows(x: FloatArray) -> FloatArray:
-    return x.mean(axis=1)
-
-
-STATISTICS: dict[str, Statistic] = {"iqm": _iqm_rows, "median": _median_rows,
-                                    "mean": _mean_rows}
-"""Row-wise statistics usable by :func:`stratified_bootstrap` by name."""
-
-
-def _statistic(statistic: str | Statistic) -> Statistic:
-    if isinstance(statistic, str):
-        if statistic not in STATISTICS:
-            raise ValueError(f"unknown statistic {statistic!r}; choose from {list(STATISTICS)}")
-        return STATISTICS[statistic]
-    if not callable(statistic):
-        raise ValueError(f"statistic must be a name or a callable, got {statistic!r}")
-    return statistic
-
-
-def _strata(strata: Sequence[ArrayLike]) -> list[FloatArray]:
-    if len(strata) == 0:
-        raise ValueError("stratified bootstrap: no strata")
-    out = []
-    for i, s in enumerate(strata):
-        a = _finite(s, f"stratified bootstrap: stratum {i}").ravel()
-        out.append(a)
-    return out
-
-
-def stratified_bootstrap(strata: Sequence[ArrayLike], statistic: str | Statistic,
-                         n_boot: int, rng: np.random.Generator) -> FloatArray:
-    """Bootstrap replicates of a statistic, resampling within each stratum.
-
-    Replicate b draws, for every stratum s in order, ``n_s`` indices uniformly with
-    replacement from that stratum's ``n_s`` values (one ``rng.integers(0, n_s, (n_boot, n_s))``
-    call per stratum), concatenates the strata, and applies ``statistic`` to the pooled
-    values.
+def iqm_points(scores: ArrayLike) -> FloatArray:
+    """Pointwise IQM over the episodes: the :func:`iqm` of ``scores[:, :, j]`` for every
+    point j (rliable's ``aggregate_iqm`` of each point; checked equal to it).
 
     Parameters
     ----------
-    strata : sequence of 1-D arrays, stratum s of shape (n_s,), n_s >= 1 (e.g. one stratum per
-        object, one value per seed); finite.
-    statistic : ``"iqm"``, ``"median"``, ``"mean"`` or a row-wise callable (see
-        :data:`Statistic`).
-    n_boot : number of replicates, >= 1.
-    rng : random generator (the only source of randomness).
+    scores : (n_runs, n_tasks, *P) values; finite.
 
     Returns
     -------
-    (n_boot,) array of the statistic's replicates.
-
-    Raises
-    ------
-    ValueError
-        For empty strata, non-finite values, ``n_boot < 1`` or an unknown statistic name.
+    (*P) array (a 0-d array for 2-D input).
     """
-    statistic = _statistic(statistic)
-    if int(n_boot) < 1:
-        raise ValueError(f"stratified bootstrap: n_boot must be >= 1, got {n_boot}")
-    if not isinstance(rng, np.random.Generator):
-        raise ValueError("stratified bootstrap: rng must be a numpy.random.Generator")
-    parts = []
-    for a in _strata(strata):
-        idx = rng.integers(0, a.size, size=(int(n_boot), a.size))
-        parts.append(a[idx])
-    reps = np.asarray(statistic(np.concatenate(parts, axis=1)), dtype=np.float64)
-    if reps.shape != (int(n_boot),) or not np.all(np.isfinite(reps)):
-        raise ValueError("stratified bootstrap: the statistic must return n_boot finite values")
-    return reps
+    return _points(_scores(scores, "iqm_points"))
+
+
+def _episode_indices(generator: np.random.Generator, shape: tuple[int, ...]) -> NDArray:
+    """Resampled run indices, one per (run, task), broadcast over the trailing axes."""
+    n, m = shape[:2]
+    return generator.integers(0, n, size=(n, m) + (1,) * (len(shape) - 2))
+
+
+class StratifiedBootstrap(library.StratifiedBootstrap):
+    """rliable's stratified bootstrap, drawing from its own generator, whole episodes.
+
+    ``StratifiedBootstrap(scores, seed=rng)`` with scores of shape (n_runs, n_tasks, ...):
+    each replicate takes, for every task, ``n_runs`` runs of that task with replacement; a
+    resampled run keeps all its trailing values (a whole curve). Several arrays are resampled
+    with the same indices (paired).
+    """
+
+    def update_indices(self) -> tuple[NDArray, ...]:
+        if self._task_bootstrap:
+            raise ValueError("task_bootstrap is not supported")
+        return (_episode_indices(self.generator, self._args_shape), *self._strata_indices)
+
+
+class IndependentStratifiedBootstrap(library.StratifiedIndependentBootstrap):
+    """rliable's independent stratified bootstrap (each array resampled on its own), drawing
+    from its own generator, whole episodes (see :class:`StratifiedBootstrap`)."""
+
+    def _get_indices(self, num_runs: int, array_shape: tuple[int, ...],
+                     strata_indices: list[NDArray]) -> tuple[NDArray, ...]:
+        return (_episode_indices(self.generator, array_shape), *strata_indices)
 
 
 @dataclass(frozen=True)
@@ -146,10 +136,10 @@ class Estimate:
 
     Attributes
     ----------
-    value : the statistic of the pooled sample.
+    value : the statistic of the whole sample.
     lo, hi : the confidence interval's ends.
     level : its confidence level.
-    n : number of values the statistic pooled.
+    n : number of episodes (or trials) behind it.
     """
 
     value: float
@@ -159,108 +149,13 @@ class Estimate:
     n: int
 
 
-def bootstrap_ci(strata: Sequence[ArrayLike], statistic: str | Statistic,
-                 rng: np.random.Generator, n_boot: int = 2000, level: float = 0.95
-                 ) -> Estimate:
-    """Statistic of the pooled strata with a stratified percentile-bootstrap interval.
-
-    Parameters
-    ----------
-    strata, statistic, n_boot, rng : as in :func:`stratified_bootstrap`.
-    level : confidence level in (0, 1).
-
-    Returns
-    -------
-    Estimate
-        ``value`` the statistic of all values pooled; ``lo, hi`` the ``(1 - level) / 2`` and
-        ``(1 + level) / 2`` quantiles of the replicates (numpy's default linear quantiles).
-
-    Raises
-    ------
-    ValueError
-        For a level outside (0, 1), and as :func:`stratified_bootstrap`.
-    """
-    if not 0.0 < level < 1.0:
-        raise ValueError(f"bootstrap_ci: level must be in (0, 1), got {level}")
-    arrays = _strata(strata)
-    stat = _statistic(statistic)
-    reps = stratified_bootstrap(arrays, stat, n_boot, rng)
-    pooled = np.concatenate(arrays)[None, :]
-    value = float(np.asarray(stat(pooled)).ravel()[0])
-    lo, hi = np.quantile(reps, [(1.0 - level) / 2.0, (1.0 + level) / 2.0])
-    return Estimate(value, float(lo), float(hi), float(level), int(pooled.size))
-
-
-def binomial_ci(successes: int, trials: int, level: float = 0.95) -> Estimate:
-    """A rate with its Clopper-Pearson (exact, conservative) confidence interval.
-
-    Parameters
-    ----------
-    successes, trials : counts, ``0 <= successes <= trials``, ``trials >= 1``.
-    level : confidence level in (0, 1).
-
-    Returns
-    -------
-    Estimate
-        ``value = successes / trials`` and the interval.
-
-    Raises
-    ------
-    ValueError
-        For invalid counts or level.
-    """
-    k, n = int(successes), int(trials)
-    if n < 1 or not 0 <= k <= n:
-        raise ValueError(f"binomial_ci: need 0 <= successes <= trials and trials >= 1, "
-                         f"got {k}/{n}")
-    if not 0.0 < level < 1.0:
-        raise ValueError(f"binomial_ci: level must be in (0, 1), got {level}")
-    alpha = 1.0 - level
-    lo = 0.0 if k == 0 else float(sps.beta.ppf(alpha / 2.0, k, n - k + 1))
-    hi = 1.0 if k == n else float(sps.beta.ppf(1.0 - alpha / 2.0, k + 1, n - k))
-    return Estimate(k / n, lo, hi, float(level), n)
-
-
-def first_below(curves: ArrayLike, fraction: float = 0.5) -> FloatArray:
-    """Experiments needed to bring each curve to ``fraction`` of its start.
-
-    Parameters
-    ----------
-    curves : (n_episodes, n_experiments + 1) widths, column 0 the prior; finite, positive
-        start.
-    fraction : target as a fraction of column 0, in (0, 1).
-
-    Returns
-    -------
-    (n_episodes,) array: the first column index k >= 1 with ``curves[:, k] <= fraction *
-    curves[:, 0]``; ``n_experiments + 1`` (censored: "not within the budget") if none.
-
-    Raises
-    ------
-    ValueError
-        For non-finite input, a non-positive start or a fraction outside (0, 1).
-    """
-    c = _finite(curves, "first_below")
-    if c.ndim != 2 or c.shape[1] < 1:
-        raise ValueError(f"first_below: curves must be (n_episodes, n_experiments + 1), got "
-                         f"shape {c.shape}")
-    if not 0.0 < fraction < 1.0:
-        raise ValueError(f"first_below: fraction must be in (0, 1), got {fraction}")
-    if np.any(c[:, 0] <= 0.0):
-        raise ValueError("first_below: the prior width (column 0) must be positive")
-    hit = c[:, 1:] <= fraction * c[:, :1]
-    n_exp = c.shape[1] - 1
-    return np.where(hit.any(axis=1), hit.argmax(axis=1) + 1, n_exp + 1).astype(np.float64)
-
-
 @dataclass(frozen=True)
 class Band:
     """A statistic along a curve with a pointwise confidence band.
 
     Attributes
     ----------
-    value, lo, hi : (T,) arrays: the statistic of the pooled curves at each point, and the
-        band's ends.
+    value, lo, hi : (T,) arrays: the statistic at each point, and the band's ends.
     level : confidence level.
     """
 
@@ -270,45 +165,127 @@ class Band:
     level: float
 
 
-def curve_band(strata: Sequence[ArrayLike], rng: np.random.Generator, n_boot: int = 2000,
-               level: float = 0.95) -> Band:
-    """Pointwise IQM of curves with a stratified-bootstrap band.
-
-    Whole curves (episodes) are resampled, so one replicate uses the same episodes at every
-    point; at each point the draw is exactly that of :func:`stratified_bootstrap` with the IQM
-    (the same generator state gives the same replicates column by column).
+def interval(scores: ArrayLike | tuple[ArrayLike, ...], func: Callable[..., FloatArray],
+             rng: np.random.Generator, n_boot: int = 2000, level: float = 0.95
+             ) -> tuple[FloatArray, FloatArray, FloatArray]:
+    """A statistic with its stratified percentile-bootstrap interval.
 
     Parameters
     ----------
-    strata : sequence of (n_s, T) arrays: stratum s holds n_s curves of T points; finite.
-    rng : random generator.
+    scores : one (n_runs, n_tasks, ...) array, resampled by :class:`StratifiedBootstrap`, or
+        a tuple of them (same n_tasks), resampled independently by
+        :class:`IndependentStratifiedBootstrap`; finite.
+    func : ``func(*scores) -> (P,)`` array, the statistic.
+    rng : the bootstrap's generator (its only source of randomness).
     n_boot : replicates, >= 1.
     level : confidence level in (0, 1).
 
     Returns
     -------
-    Band
+    (value, lo, hi) : (P,) arrays: ``func`` of the data, and the ``(1 - level) / 2`` and
+    ``(1 + level) / 2`` percentiles of its replicates (numpy's linear interpolation).
+
+    Raises
+    ------
+    ValueError
+        For non-finite or mis-shaped scores, ``n_boot < 1``, a level outside (0, 1) or a
+        generator that is not a ``numpy.random.Generator``.
     """
     if not 0.0 < level < 1.0:
-        raise ValueError(f"curve_band: level must be in (0, 1), got {level}")
+        raise ValueError(f"interval: level must be in (0, 1), got {level}")
     if int(n_boot) < 1:
-        raise ValueError(f"curve_band: n_boot must be >= 1, got {n_boot}")
-    if len(strata) == 0:
-        raise ValueError("curve_band: no strata")
-    arrays = [_finite(s, f"curve_band: stratum {i}") for i, s in enumerate(strata)]
-    if any(a.ndim != 2 for a in arrays) or len({a.shape[1] for a in arrays}) != 1:
-        raise ValueError("curve_band: every stratum must be (n_s, T) with the same T")
-    reps = _curve_replicates(arrays, rng, int(n_boot))
-    lo, hi = np.quantile(reps, [(1.0 - level) / 2.0, (1.0 + level) / 2.0], axis=0)
-    value = np.asarray(iqm(np.concatenate(arrays, axis=0), axis=0))
-    return Band(value, lo, hi, float(level))
+        raise ValueError(f"interval: n_boot must be >= 1, got {n_boot}")
+    if not isinstance(rng, np.random.Generator):
+        raise ValueError("interval: rng must be a numpy.random.Generator")
+    arrays = [_scores(s, f"interval: scores {i}") for i, s in enumerate(
+        scores if isinstance(scores, tuple) else (scores,))]
+    if len({a.shape[1] for a in arrays}) != 1:
+        raise ValueError("interval: every scores array needs the same n_tasks")
+    if len(arrays) == 1:
+        bs: Any = StratifiedBootstrap(arrays[0], seed=rng)
+    else:
+        bs = IndependentStratifiedBootstrap(*arrays, seed=rng)
+    value = np.atleast_1d(np.asarray(func(*arrays), dtype=np.float64))
+    lo, hi = bs.conf_int(func, reps=int(n_boot), method="percentile", size=level)
+    return value, lo, hi
 
 
-def _curve_replicates(arrays: Sequence[FloatArray], rng: np.random.Generator, n_boot: int
-                      ) -> FloatArray:
-    """(n_boot, T) pointwise IQMs of whole-curve stratified resamples."""
-    parts = [a[rng.integers(0, a.shape[0], size=(n_boot, a.shape[0]))] for a in arrays]
-    return np.asarray(iqm(np.concatenate(parts, axis=1), axis=1))
+def _estimate(value: FloatArray, lo: FloatArray, hi: FloatArray, level: float, n: int,
+              j: int = 0) -> Estimate:
+    return Estimate(float(value[j]), float(lo[j]), float(hi[j]), float(level), int(n))
+
+
+def binomial_ci(successes: int, trials: int, level: float = 0.95) -> Estimate:
+    """A rate with its Clopper-Pearson (exact, conservative) interval
+    (``scipy.stats.binomtest(...).proportion_ci(method="exact")``).
+
+    Raises
+    ------
+    ValueError
+        Unless ``0 <= successes <= trials``, ``trials >= 1`` and ``0 < level < 1``.
+    """
+    k, n = int(successes), int(trials)
+    if n < 1 or not 0 <= k <= n:
+        raise ValueError(f"binomial_ci: need 0 <= successes <= trials and trials >= 1, "
+                         f"got {k}/{n}")
+    if not 0.0 < level < 1.0:
+        raise ValueError(f"binomial_ci: level must be in (0, 1), got {level}")
+    ci = sps.binomtest(k, n).proportion_ci(confidence_level=level, method="exact")
+    return Estimate(k / n, float(ci.low), float(ci.high), float(level), n)
+
+
+def probability_of_improvement(x: ArrayLike, y: ArrayLike) -> FloatArray:
+    """P(X > Y) on each task (ties count 1/2), averaged over the tasks.
+
+    The definition of ``rliable.metrics.probability_of_improvement`` (Mann-Whitney U over
+    ``n_x n_y`` per task), by counting pairs, for several columns at once.
+
+    Parameters
+    ----------
+    x, y : (n_x, n_tasks, *P) and (n_y, n_tasks, *P) scores, higher is better.
+
+    Returns
+    -------
+    (*P) array of probabilities in [0, 1] (0-d for 2-D input).
+    """
+    a, b = _scores(x, "probability_of_improvement"), _scores(y, "probability_of_improvement")
+    if a.shape[1:] != b.shape[1:]:
+        raise ValueError(f"probability_of_improvement: shapes {a.shape} and {b.shape} differ "
+                         "beyond the runs")
+    d = a[:, None] - b[None, :]
+    per_task = (d > 0).mean(axis=(0, 1)) + 0.5 * (d == 0).mean(axis=(0, 1))
+    return per_task.mean(axis=0)
+
+
+def first_below(curves: ArrayLike, fraction: float = 0.5) -> FloatArray:
+    """Experiments needed to bring each curve to ``fraction`` of its start.
+
+    Parameters
+    ----------
+    curves : (..., n_experiments + 1) widths, last axis from the prior (index 0); finite,
+        positive start.
+    fraction : target as a fraction of the start, in (0, 1).
+
+    Returns
+    -------
+    ``curves.shape[:-1]`` array: the first index k >= 1 with ``curves[..., k] <= fraction *
+    curves[..., 0]``; ``n_experiments + 1`` (censored: "not within the budget") if none.
+
+    Raises
+    ------
+    ValueError
+        For non-finite input, a non-positive start or a fraction outside (0, 1).
+    """
+    c = _finite(curves, "first_below")
+    if c.ndim < 1 or c.shape[-1] < 1:
+        raise ValueError(f"first_below: curves need an experiments axis, got shape {c.shape}")
+    if not 0.0 < fraction < 1.0:
+        raise ValueError(f"first_below: fraction must be in (0, 1), got {fraction}")
+    if np.any(c[..., 0] <= 0.0):
+        raise ValueError("first_below: the prior width (index 0) must be positive")
+    hit = c[..., 1:] <= fraction * c[..., :1]
+    n_exp = c.shape[-1] - 1
+    return np.where(hit.any(axis=-1), hit.argmax(axis=-1) + 1, n_exp + 1).astype(np.float64)
 
 
 def experiments_to_reach(curves: ArrayLike, target: ArrayLike) -> FloatArray:
@@ -341,9 +318,14 @@ def experiments_to_reach(curves: ArrayLike, target: ArrayLike) -> FloatArray:
     c2 = np.atleast_2d(c)
     if t.ndim > 1 or t.size not in (1, c2.shape[0]):
         raise ValueError(f"experiments_to_reach: {t.size} targets for {c2.shape[0]} curves")
-    t2 = np.broadcast_to(t.ravel(), c2.shape[:1])
-    out = np.full(c2.shape[0], np.inf)
-    for i, (row, goal) in enumerate(zip(c2, t2, strict=True)):
+    out = _crossings(c2, np.broadcast_to(t.ravel(), c2.shape[:1]))
+    return out if c.ndim == 2 else out[:1].reshape(())
+
+
+def _crossings(curves: FloatArray, targets: FloatArray) -> FloatArray:
+    """:func:`experiments_to_reach` of (n, T) curves and (n,) targets, unchecked."""
+    out = np.full(curves.shape[0], np.inf)
+    for i, (row, goal) in enumerate(zip(curves, targets, strict=True)):
         hit = np.flatnonzero(row <= goal)
         if hit.size == 0:
             continue
@@ -353,28 +335,24 @@ def experiments_to_reach(curves: ArrayLike, target: ArrayLike) -> FloatArray:
         else:
             prev, cur = float(row[k - 1]), float(row[k])
             out[i] = k - 1 + (prev - float(goal)) / (prev - cur)
-    return out if c.ndim == 2 else out[:1].reshape(())
+    return out
 
 
-def reach_estimates(reference: Sequence[ArrayLike], strata: Sequence[ArrayLike],
-                    rng_reference: np.random.Generator, rng: np.random.Generator,
+def reach_estimates(reference: ArrayLike, curves: ArrayLike, rng: np.random.Generator,
                     n_boot: int = 2000, level: float = 0.95) -> tuple[Estimate, Estimate]:
     """Experiments an agent needs to reach the reference agent's final IQM width.
 
-    The target is the reference's IQM curve at its last point (its final width); the
-    agent's experiments are :func:`experiments_to_reach` of the agent's IQM curve. The
-    percentile interval comes from replicates that pair an independent stratified
-    whole-curve resample of the reference (its final IQM, the replicate's target) with one
-    of the agent (its IQM curve); a replicate that never reaches the target counts as
-    ``budget + 1`` in the quantiles, and an end above the budget (it touches such a
-    replicate) is reported as ``inf``: "may need more than the budget".
+    The target is the reference's pointwise-IQM curve at its last point; the agent's figure
+    is :func:`experiments_to_reach` of its own IQM curve. Each replicate pairs an independent
+    stratified resample of the reference's episodes (the replicate's target) with one of the
+    agent's (:class:`IndependentStratifiedBootstrap`); a replicate that never reaches its
+    target counts as ``budget + 1`` in the percentiles, and an end above the budget is
+    reported as ``inf``: "may need more than the budget".
 
     Parameters
     ----------
-    reference, strata : sequences of (n_s, T) curves (episodes per object) of the reference
-        agent and of the agent, same T.
-    rng_reference, rng : generators of the two resamples (the reference's own, so that its
-        replicates do not depend on which agent is compared with it).
+    reference, curves : (n_runs, n_tasks, T) width curves of the reference and of the agent.
+    rng : the bootstrap's generator.
     n_boot, level : replicates and confidence level.
 
     Returns
@@ -382,49 +360,62 @@ def reach_estimates(reference: Sequence[ArrayLike], strata: Sequence[ArrayLike],
     (experiments, ratio) : Estimates; ``ratio`` is ``experiments / (T - 1)``, the fraction
     of the reference's budget.
     """
-    if not 0.0 < level < 1.0:
-        raise ValueError(f"reach_estimates: level must be in (0, 1), got {level}")
-    ref = [_finite(s, "reach_estimates: reference") for s in reference]
-    own = [_finite(s, "reach_estimates: agent") for s in strata]
-    shapes = {a.shape[1] for a in ref + own if a.ndim == 2}
-    if any(a.ndim != 2 for a in ref + own) or len(shapes) != 1:
-        raise ValueError("reach_estimates: every stratum must be (n_s, T) with the same T")
-    budget = shapes.pop() - 1
+    ref = _scores(reference, "reach_estimates: reference")
+    own = _scores(curves, "reach_estimates: agent")
+    if ref.ndim != 3 or own.ndim != 3 or ref.shape[1:] != own.shape[1:]:
+        raise ValueError("reach_estimates: both must be (n_runs, n_tasks, T) with equal "
+                         f"n_tasks and T, got {ref.shape} and {own.shape}")
+    budget = own.shape[2] - 1
     if budget < 1:
         raise ValueError("reach_estimates: curves need at least one experiment")
-    target = float(iqm(np.concatenate(ref, axis=0), axis=0)[-1])
-    value = float(experiments_to_reach(iqm(np.concatenate(own, axis=0), axis=0), target))
-    targets = _curve_replicates(ref, rng_reference, int(n_boot))[:, -1]
-    reps = experiments_to_reach(_curve_replicates(own, rng, int(n_boot)), targets)
-    q = [(1.0 - level) / 2.0, (1.0 + level) / 2.0]
-    ends = np.quantile(np.where(np.isinf(reps), budget + 1.0, reps), q)
-    lo, hi = (float(x) if x <= budget else np.inf for x in ends)
-    n = int(sum(a.shape[0] for a in own))
-    exps = Estimate(value, lo, hi, float(level), n)
-    return exps, Estimate(value / budget, lo / budget, hi / budget, float(level), n)
+
+    def censored(r: FloatArray, o: FloatArray) -> FloatArray:
+        k = _crossings(_points(o)[None], _points(r)[-1:])
+        return np.minimum(k, budget + 1.0)
+
+    value = float(experiments_to_reach(iqm_points(own), iqm_points(ref)[-1]))
+    _, lo, hi = interval((ref, own), censored, rng, n_boot, level)
+    ends = [float(e) if e <= budget else np.inf for e in (lo[0], hi[0])]
+    n = own.shape[0] * own.shape[1]
+    exps = Estimate(value, ends[0], ends[1], float(level), n)
+    return exps, Estimate(value / budget, ends[0] / budget, ends[1] / budget, float(level), n)
 
 
-def _grid(rows: Sequence[Mapping[str, Any]], column: str, agent: str, objects: Sequence[str],
-          episodes: int, experiments: int) -> FloatArray:
-    """(n_objects, episodes, experiments + 1) values of ``column`` for one agent."""
-    out = np.full((len(objects), episodes, experiments + 1), np.nan)
+def _grid(rows: Sequence[Mapping[str, Any]], columns: Sequence[str], agent: str,
+          objects: Sequence[str], episodes: int, experiments: int) -> FloatArray:
+    """(episodes, n_objects, len(columns), experiments + 1) values of one agent."""
+    out = np.full((episodes, len(objects), len(columns), experiments + 1), np.nan)
     pos = {o: j for j, o in enumerate(objects)}
     for r in rows:
         if r["agent"] == agent and r["object"] in pos:
             s, k = int(r["seed"]), int(r["experiment"])
             if s < episodes and k <= experiments:
-                out[pos[r["object"]], s, k] = float(r[column])
+                out[s, pos[r["object"]], :, k] = [float(r[c]) for c in columns]
     if np.isnan(out).any():
-        raise ValueError(f"results of agent {agent!r} miss rows of {column!r} "
+        raise ValueError(f"results of agent {agent!r} miss rows of {list(columns)} "
                          "(every object, seed and experiment is needed)")
     return out
+
+
+def agent_rng(seed: int, agent: str, stream: int) -> np.random.Generator:
+    """``default_rng([seed, crc32(agent), stream])``: an agent's bootstrap streams (0 the
+    curves, 1 the halving, 2 the reach, 3 the improvement), whatever the other agents."""
+    return np.random.default_rng([int(seed), zlib.crc32(agent.encode("utf-8")), int(stream)])
+
+
+def _median(x: FloatArray) -> FloatArray:
+    return np.array([np.median(x)])
+
+
+def _improvement(a: FloatArray, r: FloatArray) -> FloatArray:
+    return probability_of_improvement(-a, -r)  # a narrower width is an improvement
 
 
 def comparison_tables(rows: Sequence[Mapping[str, Any]], agents: Sequence[str],
                       objects: Sequence[str], episodes: int, experiments: int,
                       parameters: Sequence[str], seed: int, n_boot: int = 2000,
                       level: float = 0.95, reference: str = "random") -> dict[str, Any]:
-    """Per-agent aggregates of a comparison, strata = objects, samples = seeds.
+    """Per-agent aggregates of a comparison, tasks = objects, runs = seeds.
 
     Parameters
     ----------
@@ -432,59 +423,63 @@ def comparison_tables(rows: Sequence[Mapping[str, Any]], agents: Sequence[str],
     agents, objects : in report order.
     episodes, experiments : seeds per object; experiments per episode (rows 0..experiments).
     parameters : the parameter names.
-    seed : root seed of the bootstrap; agent ``a`` uses ``default_rng([seed, crc32(a)])``, so
-        an agent's intervals do not depend on which other agents are compared.
+    seed : root seed of the bootstrap (streams :func:`agent_rng`), so an agent's intervals do
+        not depend on which other agents are compared.
     n_boot, level : bootstrap replicates and confidence level.
-    reference : the agent whose final width the others must reach (ignored if it is not
-        among ``agents``).
+    reference : the agent the others are compared with (ignored if not among ``agents``).
 
     Returns
     -------
     dict
         ``{"experiments": K, "level": level, "agents": {agent: {...}}}`` where each agent has
-        ``width`` (a :class:`Band` over experiments 0..K of the summed normalised width),
+        ``width`` (a :class:`Band` of the summed normalised width over experiments 0..K),
         ``param`` (parameter -> Band of its normalised width), ``final`` (Estimate: IQM of
-        the width after K experiments), ``halving`` (Estimate: median experiments to halve
-        the width; K + 1 = not within the budget), ``coverage`` (parameter -> Estimate of the
-        final coverage rate, Clopper-Pearson) and ``coverage_all`` (the same over experiments
-        1..K pooled; those are not independent, so its interval is only indicative).
-        If ``reference`` is compared, ``out["reference"]`` names it and every agent also has
-        ``reach`` and ``reach_ratio`` (:func:`reach_estimates`: experiments to bring the IQM
-        curve down to the reference's final IQM width, and that over K), their replicates
-        drawn from ``default_rng([seed, crc32(reference), 1])`` (the target) and
-        ``default_rng([seed, crc32(agent), 2])`` (the agent's curve).
+        the final summed width), ``halving`` (Estimate: median experiments to halve the
+        summed width; K + 1 = not within the budget), ``coverage`` (parameter -> Estimate of
+        the final coverage rate, Clopper-Pearson) and ``coverage_all`` (the same over
+        experiments 1..K pooled; not independent, so only indicative). If ``reference`` is
+        compared, ``out["reference"]`` names it and every other agent also has ``reach`` and
+        ``reach_ratio`` (:func:`reach_estimates`), ``improvement`` (Estimate: probability that
+        its final summed width is below the reference's on the same object) and
+        ``param_improvement`` (parameter -> that for the parameter's width); the reference
+        itself has ``reach`` and ``reach_ratio`` against independent resamples of itself.
     """
+    columns = ["width"] + [f"width_{p}" for p in parameters]
     out: dict[str, Any] = {"experiments": experiments, "level": level, "agents": {}}
-    ref_curves = None
+    ref = None
     if reference in agents:
         out["reference"] = reference
-        ref_curves = list(_grid(rows, "width", reference, objects, episodes, experiments))
+        ref = _grid(rows, columns, reference, objects, episodes, experiments)
     for a in agents:
-        rng = np.random.default_rng([int(seed), zlib.crc32(a.encode("utf-8"))])
-        w = _grid(rows, "width", a, objects, episodes, experiments)
-        t: dict[str, Any] = {"n_episodes": len(objects) * episodes}
-        t["width"] = curve_band(list(w), rng, n_boot, level)
-        t["param"] = {p: curve_band(list(_grid(rows, f"width_{p}", a, objects, episodes,
-                                               experiments)), rng, n_boot, level)
-                      for p in parameters}
-        t["final"] = bootstrap_ci([s[:, -1] for s in w], "iqm", rng, n_boot, level)
-        halves = [first_below(s, 0.5) for s in w]
-        t["halving"] = bootstrap_ci(halves, "median", rng, n_boot, level)
+        w = _grid(rows, columns, a, objects, episodes, experiments)
+        n = w.shape[0] * w.shape[1]
+        t: dict[str, Any] = {"n_episodes": n}
+        v, lo, hi = interval(w, lambda x: _points(x).ravel(), agent_rng(seed, a, 0), n_boot,
+                             level)
+        shape = w.shape[2:]
+        bands = [Band(*(np.reshape(z, shape)[c] for z in (v, lo, hi)), float(level))
+                 for c in range(len(columns))]
+        t["width"], t["param"] = bands[0], dict(zip(parameters, bands[1:], strict=True))
+        b = bands[0]
+        t["final"] = Estimate(float(b.value[-1]), float(b.lo[-1]), float(b.hi[-1]),
+                              float(level), n)
+        halves = first_below(w[:, :, 0], 0.5)
+        t["halving"] = _estimate(*interval(halves, _median, agent_rng(seed, a, 1), n_boot,
+                                           level), level, n)
         t["coverage"], t["coverage_all"] = {}, {}
-        for p in parameters:
-            c = _grid(rows, f"cov_{p}", a, objects, episodes, experiments)
-            t["coverage"][p] = binomial_ci(int(c[:, :, -1].sum()), c[:, :, -1].size, level)
-            t["coverage_all"][p] = binomial_ci(int(c[:, :, 1:].sum()), c[:, :, 1:].size, level)
-        if ref_curves is not None:
-            t["reach"], t["reach_ratio"] = reach_estimates(
-                ref_curves, list(w), _reach_rng(seed, reference, 1), _reach_rng(seed, a, 2),
-                n_boot, level)
+        cov = _grid(rows, [f"cov_{p}" for p in parameters], a, objects, episodes, experiments)
+        for j, p in enumerate(parameters):
+            c = cov[:, :, j]
+            t["coverage"][p] = binomial_ci(int(c[..., -1].sum()), c[..., -1].size, level)
+            t["coverage_all"][p] = binomial_ci(int(c[..., 1:].sum()), c[..., 1:].size, level)
+        if ref is not None:
+            t["reach"], t["reach_ratio"] = reach_estimates(ref[:, :, 0], w[:, :, 0],
+                                                           agent_rng(seed, a, 2), n_boot, level)
+            if a != reference:
+                imp = interval((w[..., -1], ref[..., -1]), _improvement, agent_rng(seed, a, 3),
+                               n_boot, level)
+                t["improvement"] = _estimate(*imp, level, n)
+                t["param_improvement"] = {p: _estimate(*imp, level, n, j + 1)
+                                          for j, p in enumerate(parameters)}
         out["agents"][a] = t
     return out
-
-
-def _reach_rng(seed: int, name: str, stream: int) -> np.random.Generator:
-    """Bootstrap stream of one side of the reach estimate: the reference's target resamples
-    (stream 1, the same for every agent) and each agent's curve resamples (stream 2), so the
-    two sides are independent even when the agent is the reference itself."""
-    return np.random.default_rng([int(seed), zlib.crc32(name.encode("utf-8")), int(stream)])
