@@ -1,4 +1,5 @@
-"""PPO training script and agent (training/train_ppo.py, agents/ppo_agent.py).
+"""PPO training script and agent (training/train_ppo.py, ppo_args.py, ppo_callbacks.py,
+agents/ppo_agent.py).
 
 Oracles: the command-line values given, SB3's own loader (``PPO.load``), TensorBoard's event
 reader against our CSV, exact equality of the parameters of two seeded runs (and inequality
@@ -8,7 +9,9 @@ sampled actions, and the env's action space.
 
 from __future__ import annotations
 
+import csv
 import dataclasses
+import json
 import pathlib
 
 import gymnasium as gym
@@ -16,10 +19,13 @@ import numpy as np
 import pytest
 import torch
 from scipy import stats
+from stable_baselines3.common.callbacks import BaseCallback
 
 from agents.ppo_agent import SHIPPED_POLICY, PPOAgent
-from training import train_ppo
-from training.train_ppo import Args, field_docs, parse_args, save_atomic, train
+from training import ppo_args, train_ppo
+from training.ppo_args import Args, field_docs, parse_args
+from training.ppo_callbacks import read_episode_log, save_atomic
+from training.train_ppo import train
 
 FAKE_ID = "PPOTestFake-v0"
 
@@ -88,7 +94,7 @@ def test_args_parse_from_command_line():
 
 
 def test_run_name_format():
-    name = train_ppo.run_name(Args(seed=4, exp_name="x"), now=0.0)
+    name = ppo_args.run_name(Args(seed=4, exp_name="x"), now=0.0)
     assert name == "UnknownObjectPoke-v0__x__4__19700101-000000"
 
 
@@ -131,18 +137,21 @@ def test_tiny_training_real_env_writes_loadable_checkpoints(tmp_path):
     for ckpt in ckpts:  # saved mid-rollout, before the update: same tensors, other values
         last = params(ckpt)
         assert {k: v.shape for k, v in last.items()} == {k: v.shape for k, v in final.items()}
-    assert not [p for p in run.rglob("*.tmp")]
+    assert not [p for p in run.rglob("*") if p.name.startswith(".") or p.suffix == ".tmp"]
     assert (run / "training_curve.png").stat().st_size > 1000
     # belief/ tags: TensorBoard's reader against the per-episode CSV
-    rows = np.genfromtxt(run / "belief.csv", delimiter=",", skip_header=1, ndmin=2)
-    assert len(rows) == 4  # 8 steps over 2 envs with budget 2: 4 episodes
-    assert np.all((rows[:, 2] >= 0) & (rows[:, 2] <= 11.0 + 1e-9))
-    assert np.all((rows[:, 3] >= 0) & (rows[:, 3] <= 1))
+    with open(run / "episodes.csv", newline="") as fh:
+        table = list(csv.DictReader(fh))
+    rows = {k: np.array([float(r[k]) for r in table]) for k in table[0]}
+    assert len(table) == 4  # 8 steps over 2 envs with budget 2: 4 episodes
+    assert np.all((rows["total_width"] >= 0) & (rows["total_width"] <= 11.0 + 1e-9))
+    assert np.all((rows["coverage"] >= 0) & (rows["coverage"] <= 1))
+    assert np.all(rows["length"] == 2) and np.all(np.isfinite(rows["return"]))
     acc = EventAccumulator(str(next((run / "tb").iterdir()))).Reload()
     assert {"belief/total_width", "belief/coverage", "belief/ess"} <= set(acc.Tags()["scalars"])
     logged = [e.value for e in acc.Scalars("belief/total_width")]
     assert len(logged) == 1  # one rollout of 2 x 4 steps, one dump
-    assert np.isclose(logged[0], rows[:, 2].mean(), rtol=1e-6)
+    assert np.isclose(logged[0], rows["total_width"].mean(), rtol=1e-6)
 
 
 def test_training_is_deterministic_given_seed(tmp_path):
@@ -271,3 +280,53 @@ def test_env_errors_end_the_episode_not_the_run():
     assert np.array_equal(out[0], obs) and env.errors == 3  # 2 failed resets + 1 step
     with pytest.raises(RuntimeError, match="qhull"):
         train_ppo.SurviveEnvErrors(_Flaky(fail_at=0, bad_resets=9)).reset(seed=0)
+
+
+# --- resuming ----------------------------------------------------------------------------------
+class _Interrupt(BaseCallback):
+    """Raise KeyboardInterrupt (as Ctrl-C would) once ``at`` timesteps are reached."""
+
+    def __init__(self, at: int) -> None:
+        super().__init__()
+        self.at = at
+
+    def _on_step(self) -> bool:
+        if self.num_timesteps >= self.at:
+            raise KeyboardInterrupt
+        return True
+
+
+def test_interrupted_run_resumes_from_its_latest_checkpoint(tmp_path, monkeypatch):
+    from stable_baselines3 import PPO
+
+    kw = dict(env_id=FAKE_ID, total_timesteps=64, n_steps=8, batch_size=8, budget=4,
+              checkpoint_freq=16, eval_freq=16, eval_episodes=1)
+    whole = train(tiny(tmp_path / "whole", **kw))
+    original = train_ppo._callbacks
+    monkeypatch.setattr(train_ppo, "_callbacks", lambda *a: original(*a) + [_Interrupt(40)])
+    with pytest.raises(KeyboardInterrupt):
+        train(tiny(tmp_path, **kw))
+    monkeypatch.undo()
+    run = tmp_path / "run"
+    assert sorted(p.name for p in (run / "checkpoints").iterdir()) == [
+        "ppo_16_steps.zip", "ppo_32_steps.zip"]
+    before = read_episode_log(run / "episodes.csv", upto=10**9)  # written at rollout ends
+    assert max(r["timesteps"] for r in before) == 32 and len(before) == 8
+    with pytest.raises(ValueError, match="--resume"):
+        train(tiny(tmp_path, **kw))  # an existing run is never overwritten
+    with pytest.raises(ValueError, match="learning_rate"):
+        train(tiny(tmp_path, resume=True, learning_rate=0.5, **kw))
+    train(tiny(tmp_path, resume=True, **kw))
+    assert PPO.load(run / "final_model.zip", device="cpu").num_timesteps == 64
+    after = read_episode_log(run / "episodes.csv", upto=10**9)
+    assert repr(after[:8]) == repr(before) and len(after) == 16  # 2 envs, 4 episodes per 32
+    assert [r["timesteps"] for r in after] == sorted(r["timesteps"] for r in after)
+    with np.load(run / "eval" / "evaluations.npz") as ev:
+        assert ev["timesteps"].tolist() == [16, 32, 48, 64]
+    with np.load(whole / "eval" / "evaluations.npz") as ev:
+        assert ev["timesteps"].tolist() == [16, 32, 48, 64]
+    assert sorted(p.name for p in (run / "checkpoints").iterdir()) == sorted(
+        p.name for p in (whole / "checkpoints").iterdir())
+    stats_doc = json.loads((run / "stats.json").read_text())
+    assert stats_doc["resumed_from"] == 32 and stats_doc["timesteps"] == 64
+    assert not [p for p in run.rglob("*") if p.name.startswith(".") or p.suffix == ".tmp"]

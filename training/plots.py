@@ -1,4 +1,4 @@
-"""Figures of the planner comparison (matplotlib, headless Agg backend).
+"""Figures of the planner comparison and of PPO training (matplotlib, headless Agg backend).
 
 - ``width.png``: summed normalised bound width against experiments, the IQM over episodes
   with its 95% stratified-bootstrap band, one line per agent;
@@ -6,13 +6,16 @@
 - ``agents.png``: one panel per agent, the IQM curve of each parameter's normalised width (so
   that terms nothing learns cannot hide an agent's progress on the others).
 
-Both are written atomically (rendered to memory, then :func:`training.results_io.atomic_write`).
+- ``training_curve.png`` of a PPO run (:func:`plot_training_curve`).
+
+All are written atomically (rendered to memory, then :func:`training.results_io.atomic_write`).
 """
 
 from __future__ import annotations
 
 import io
 import math
+import os
 import pathlib
 from collections.abc import Mapping, Sequence
 from typing import Any
@@ -114,3 +117,41 @@ def write_plots(tables: Mapping[str, Any], out: pathlib.Path,
     width_figure(tables, pathlib.Path(out) / "width.png")
     parameters_figure(tables, parameters, pathlib.Path(out) / "parameters.png")
     agents_figure(tables, parameters, pathlib.Path(out) / "agents.png")
+
+
+def _running(ax: Any, x: np.ndarray, y: np.ndarray) -> None:
+    ax.plot(x, y, ".", alpha=0.4, label="training episodes")
+    k = max(1, min(10, len(y) // 4))
+    ax.plot(x[k - 1:], np.convolve(y, np.ones(k) / k, mode="valid"), "-",
+            label=f"running mean ({k})")
+
+
+def plot_training_curve(run_dir: str | os.PathLike[str], out: str | os.PathLike[str]
+                        ) -> pathlib.Path:
+    """Training curve of a PPO run: episode return and final summed width against timesteps.
+
+    Reads ``episodes.csv`` and ``eval/evaluations.npz`` of ``run_dir`` (whichever exist) and
+    writes a two-panel PNG to ``out``.
+    """
+    from training.ppo_callbacks import EPISODE_COLUMNS, read_episode_log
+
+    run = pathlib.Path(run_dir)
+    fig, (ax_r, ax_w) = plt.subplots(1, 2, figsize=(10, 3.8))
+    rows = read_episode_log(run / "episodes.csv", upto=np.iinfo(np.int64).max)
+    tab = np.array([[r[c] for c in EPISODE_COLUMNS] for r in rows]).reshape(-1, 7)
+    if len(tab):
+        _running(ax_r, tab[:, 0], tab[:, 2])
+        _running(ax_w, tab[:, 0], tab[:, 4])
+        ax_w.legend(fontsize=8)
+    ev = run / "eval" / "evaluations.npz"
+    if ev.exists():
+        with np.load(ev) as data:
+            ax_r.errorbar(data["timesteps"], data["results"].mean(axis=1),
+                          yerr=data["results"].std(axis=1), fmt="o-", label="evaluation")
+    ax_r.set(xlabel="timesteps (experiments)", ylabel="episode return (width decrease)")
+    ax_r.legend(fontsize=8)
+    ax_w.set(xlabel="timesteps (experiments)", ylabel="final summed width ratio (of 11)")
+    fig.suptitle(run.name, fontsize=9)
+    fig.tight_layout()
+    _save(fig, pathlib.Path(out))
+    return pathlib.Path(out)
