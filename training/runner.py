@@ -257,9 +257,8 @@ def _run_ray(fn: EpisodeFn, pending: Sequence[Any], backend: Backend, finished: 
     if started:
         kw: dict[str, Any] = {"include_dashboard": False,
                               "runtime_env": {"env_vars": thread_env()}}
-        if backend.address is not None:
-            kw["address"] = backend.address
-        elif backend.workers is not None:
+        kw["address"] = backend.address or "local"  # "local": a new instance, never a
+        if backend.address is None and backend.workers is not None:  # cluster started here
             kw["num_cpus"] = int(backend.workers)
         ray.init(**kw)
     remaining: list[Any] = []
