@@ -15,8 +15,11 @@ Usage::
    (from the call to its return: spawning the envs, training, saving) and inside
    ``model.learn``.
 
-Prints both rates, the ratio of the end-to-end rate to the ideal (cores x the reference), and
-the target (30 steps per second at 64 particles on 2 cores, issue 16).
+Prints both rates, the ratio of the end-to-end rate to the ideal (cores x the reference), the
+target (30 steps per second at 64 particles on 2 cores, issue 16), and the CPU time per step
+of the env processes and of the main process (policy and PPO updates) with the rate they
+allow on idle cores: on a shared machine wall-clock rates also count the time other
+processes held the cores, CPU times much less so.
 """
 
 from __future__ import annotations
@@ -25,6 +28,7 @@ import argparse
 import json
 import multiprocessing
 import os
+import resource
 import tempfile
 import time
 from concurrent.futures import ProcessPoolExecutor
@@ -47,6 +51,7 @@ def reference_rate(particles: int, budget: int, steps: int, seed: int = 0) -> di
     rng = np.random.default_rng(seed)
     t_step = t_reset = 0.0
     n_resets = 0
+    cpu0 = time.process_time()
     t0 = time.perf_counter()
     env.reset(seed=seed)
     t_reset += time.perf_counter() - t0
@@ -60,10 +65,11 @@ def reference_rate(particles: int, budget: int, steps: int, seed: int = 0) -> di
             env.reset()
             t_reset += time.perf_counter() - t
             n_resets += 1
+    cpu = time.process_time() - cpu0
     env.close()
     total = t_step + t_reset
     return {"steps_per_s": steps / total, "step_s": t_step / steps, "reset_s": t_reset / n_resets,
-            "resets": n_resets}
+            "resets": n_resets, "cpu_per_step_s": cpu / steps}
 
 
 def ppo_rate(particles: int, budget: int, steps: int, n_envs: int) -> dict[str, float]:
@@ -71,6 +77,8 @@ def ppo_rate(particles: int, budget: int, steps: int, n_envs: int) -> dict[str, 
     from training.ppo_args import Args
     from training.train_ppo import train
 
+    children0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    cpu0 = time.process_time()
     with tempfile.TemporaryDirectory() as tmp:
         args = Args(total_timesteps=steps, n_envs=n_envs, vec_env="subproc",
                     n_particles=particles, budget=budget, eval_freq=0, checkpoint_freq=0,
@@ -80,8 +88,13 @@ def ppo_rate(particles: int, budget: int, steps: int, n_envs: int) -> dict[str, 
         run = train(args)
         wall = time.perf_counter() - t0
         stats = json.loads((run / "stats.json").read_text())
-    return {"end_to_end_steps_per_s": stats["timesteps"] / wall, "wall_s": wall,
-            "learn_steps_per_s": stats["steps_per_second"], "timesteps": stats["timesteps"]}
+    main_cpu = time.process_time() - cpu0
+    children = resource.getrusage(resource.RUSAGE_CHILDREN)
+    env_cpu = (children.ru_utime + children.ru_stime) - (children0.ru_utime + children0.ru_stime)
+    n = stats["timesteps"]
+    return {"end_to_end_steps_per_s": n / wall, "wall_s": wall,
+            "learn_steps_per_s": stats["steps_per_second"], "timesteps": n,
+            "env_cpu_per_step_s": env_cpu / n, "main_cpu_per_step_s": main_cpu / n}
 
 
 def main(argv: list[str] | None = None) -> dict[str, Any]:
@@ -98,18 +111,24 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             1, mp_context=multiprocessing.get_context("spawn")) as pool:
         ref = pool.submit(reference_rate, a.particles, a.budget, a.reference_steps).result()
     print(f"env alone, one core: {ref['steps_per_s']:.1f} steps/s (step {ref['step_s']:.3f} s, "
-          f"reset {ref['reset_s']:.3f} s, {a.particles} particles, budget {a.budget}); "
-          f"x {cores} cores = {cores * ref['steps_per_s']:.1f} steps/s ideal", flush=True)
+          f"reset {ref['reset_s']:.3f} s, CPU {ref['cpu_per_step_s']:.3f} s per step; "
+          f"{a.particles} particles, budget {a.budget}); x {cores} cores = "
+          f"{cores * ref['steps_per_s']:.1f} steps/s ideal", flush=True)
     ppo = ppo_rate(a.particles, a.budget, a.steps, a.n_envs)
     ideal = cores * ref["steps_per_s"]
+    cpu_bound = cores / (ppo["env_cpu_per_step_s"] + ppo["main_cpu_per_step_s"])
     out = {"cores": cores, "n_envs": a.n_envs, "particles": a.particles, "budget": a.budget,
            "reference": ref, "ppo": ppo,
            "ratio_to_ideal": ppo["end_to_end_steps_per_s"] / ideal,
+           "cpu_bound_steps_per_s": cpu_bound,
            "target_met": ppo["end_to_end_steps_per_s"] >= TARGET}
     print(f"PPO, SubprocVecEnv x {a.n_envs}, {ppo['timesteps']} steps in {ppo['wall_s']:.1f} s: "
           f"{ppo['end_to_end_steps_per_s']:.1f} steps/s end to end "
           f"({ppo['learn_steps_per_s']:.1f} inside learn); {out['ratio_to_ideal']:.2f} of the "
           f"ideal; target {TARGET:g} steps/s: {'met' if out['target_met'] else 'not met'}")
+    print(f"CPU per step: envs {ppo['env_cpu_per_step_s']:.3f} s, main process (policy, PPO "
+          f"updates) {ppo['main_cpu_per_step_s']:.3f} s: {cpu_bound:.1f} steps/s if the "
+          f"{cores} cores did nothing else")
     if a.json:
         from training.results_io import write_json
 

@@ -70,10 +70,10 @@ def bad_rows(spec: Square) -> object:
 def test_rows_come_back_in_spec_order_and_equal_the_function(tmp_path) -> None:
     specs = [Square(x) for x in (5, 2, 9, 1)]
     seen: list[str] = []
-    got = run_episodes(square_rows, specs, tmp_path, Backend("local", 2), progress=False,
+    got = run_episodes(square_rows, specs, tmp_path, Backend("local", 1), progress=False,
                        on_result=lambda s, rows: seen.append(s.name))
     assert got == [square_rows(s) for s in specs]
-    assert sorted(seen) == sorted(s.name for s in specs)
+    assert seen == [s.name for s in specs]  # inline: in order (the pool: test below)
     for s in specs:
         doc = json.loads((tmp_path / f"{s.name}.json").read_text())
         assert doc["key"] == {"x": s.x} and doc["rows"] == square_rows(s)

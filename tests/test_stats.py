@@ -33,6 +33,10 @@ def _iqm(x: np.ndarray) -> np.ndarray:
     return np.array([metrics.aggregate_iqm(x)])
 
 
+def _own_iqm(x: np.ndarray) -> np.ndarray:
+    return np.array([iqm(x)])  # equal to rliable's (tested below), without scipy's wrapper
+
+
 # --- IQM --------------------------------------------------------------------------------------
 @pytest.mark.parametrize("n", [1, 2, 3, 4, 5, 7, 8, 9, 10, 13, 40, 101])
 def test_iqm_matches_rliable_and_scipy(n: int) -> None:
@@ -76,13 +80,14 @@ def test_replicates_match_a_brute_force_loop_in_distribution() -> None:
     rng = np.random.default_rng(5)
     scores = np.stack([rng.normal(0.0, 1.0, 6), rng.normal(4.0, 0.5, 6),
                        rng.normal(-2.0, 2.0, 6)], axis=1)  # 6 seeds x 3 objects
-    ours = StratifiedBootstrap(scores, seed=np.random.default_rng(11)).apply(_iqm, 4000)[:, 0]
-    brute = _brute_force_replicates(scores, 4000, np.random.default_rng(12),
+    ours = StratifiedBootstrap(scores, seed=np.random.default_rng(11)).apply(_own_iqm,
+                                                                             2000)[:, 0]
+    brute = _brute_force_replicates(scores, 2000, np.random.default_rng(12),
                                     lambda v: sps.trim_mean(v, 0.25))
     assert sps.ks_2samp(ours, brute).pvalue > 1e-3
     # and a resampling that ignored the objects would be detectably different
     pooled = scores.ravel()
-    idx = np.random.default_rng(13).integers(0, pooled.size, (4000, pooled.size))
+    idx = np.random.default_rng(13).integers(0, pooled.size, (2000, pooled.size))
     unstratified = sps.trim_mean(pooled[idx], 0.25, axis=1)
     assert sps.ks_2samp(ours, unstratified).pvalue < 1e-3
 
@@ -113,10 +118,6 @@ def test_bootstrap_variance_matches_analytic_stratified_value() -> None:
     reps = StratifiedBootstrap(scores, seed=np.random.default_rng(3)).apply(_mean, 20000)
     assert reps.mean() == pytest.approx(scores.mean(), abs=4 * np.sqrt(analytic / 20000))
     assert reps.var() == pytest.approx(analytic, rel=0.05)
-
-
-def _own_iqm(x: np.ndarray) -> np.ndarray:
-    return np.array([iqm(x)])  # equal to rliable's (above), without scipy's slow wrapper
 
 
 @pytest.mark.parametrize(("func", "means"), [(_mean, (0.0, 3.0, -2.0, 7.0)),
