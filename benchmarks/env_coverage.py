@@ -28,7 +28,7 @@ import numpy as np
 from tqdm import tqdm
 
 from training import results_io
-from training.runner import BACKENDS, Backend, run_episodes
+from training.runner import Backend, add_backend_arguments, run_episodes
 
 COVERAGE_PARAMS = ("mass", "mu", "com_x", "com_y", "com_z")
 WIDTH_PARAMS = ("mass", "mu", "com_x", "com_y")
@@ -120,10 +120,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     p.add_argument("--experiments", type=int, default=20)
     p.add_argument("--particles", type=int, default=256)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--workers", type=int, default=None,
-                   help="local processes (default 1), or CPUs of a local Ray instance")
-    p.add_argument("--backend", choices=BACKENDS, default="local")
-    p.add_argument("--address", default=None, help="ray: the cluster to join")
+    add_backend_arguments(p)
     p.add_argument("--out", default=None, help="episode store: a rerun resumes from it")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--json", type=str, default=None)
@@ -135,7 +132,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     specs = [CoverageEpisode(a.seed + i, a.experiments, a.particles, tuple(sorted(glue.items())))
              for i in range(a.episodes)]
     runs = [rows[0] for rows in run_episodes(
-        coverage_episode, specs, a.out, Backend(a.backend, a.workers, a.address),
+        coverage_episode, specs, a.out, Backend.from_args(a),
         progress=not a.no_progress, desc="env_coverage", on_result=_report)]
     out = summarise(runs)
     print(f"{'parameter':>10} {'coverage':>9} {'median width':>13}")

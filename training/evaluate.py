@@ -34,7 +34,7 @@ import numpy as np
 from agents.registry import AgentNotAvailable, available_agents, make_agent
 from poke_gym import PARAMETER_NAMES
 from training import results_io
-from training.runner import BACKENDS, Backend, run_episodes
+from training.runner import Backend, add_backend_arguments, run_episodes
 from training.runner import EpisodeFailed as EpisodeFailed  # raised by evaluate()
 
 FAMILIES: tuple[str, ...] = ("box", "cylinder", "prism", "composite")
@@ -358,15 +358,7 @@ def build_parser() -> argparse.ArgumentParser:
                    "cylinder-0, prism-0, composite-0, box-1, ...) or comma-separated names")
     p.add_argument("--seed", type=int, default=0, help="root seed of the episodes")
     p.add_argument("--out", required=True, type=pathlib.Path, help="output directory")
-    p.add_argument("--backend", choices=BACKENDS, default="local",
-                   help="where episodes run: local processes (default) or Ray tasks "
-                        "(docs/cluster.md)")
-    p.add_argument("--workers", type=int, default=None,
-                   help="local: parallel processes (default 1 = inline); ray without "
-                        "--address: CPUs of the local Ray instance (default all cores)")
-    p.add_argument("--address", default=None,
-                   help="ray: the cluster to join, e.g. auto or HEAD_IP:6379 (default: start "
-                        "a local instance)")
+    add_backend_arguments(p)
     p.add_argument("--quick", action="store_true",
                    help="small configuration: 4 objects, 2 episodes, 5 experiments, 64 particles")
     p.add_argument("--n-particles", type=int, dest="n_particles", help="belief particles")
@@ -390,10 +382,11 @@ def config_from_args(argv: Sequence[str] | None = None) -> EvalConfig:
         o.strip() for o in objs.split(",") if o.strip()]
     agents = available_agents() if a.agents == "all" else [
         s.strip() for s in a.agents.split(",") if s.strip()]
+    backend = Backend.from_args(a)
     return EvalConfig(tuple(agents), tuple(objects), int(val["episodes"]),
-                      int(val["experiments"]), a.seed, a.out, a.workers,
+                      int(val["experiments"]), a.seed, a.out, backend.workers,
                       int(val["n_particles"]), a.env_factory, a.n_boot, not a.no_progress,
-                      not a.no_plots, a.backend, a.address)
+                      not a.no_plots, backend.kind, backend.address)
 
 
 def main(argv: Sequence[str] | None = None) -> None:

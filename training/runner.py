@@ -29,6 +29,7 @@ an installed package, or of a module on the driver's ``sys.path`` for local work
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import json
 import multiprocessing
@@ -92,6 +93,24 @@ class Backend:
             raise ValueError(f"workers must be at least 1, got {self.workers}")
         if self.address is not None and self.kind != "ray":
             raise ValueError(f"address {self.address!r} needs the ray backend")
+
+    @classmethod
+    def from_args(cls, ns: argparse.Namespace) -> Backend:
+        """The backend of options added by :func:`add_backend_arguments`."""
+        return cls(ns.backend, ns.workers, ns.address)
+
+
+def add_backend_arguments(parser: argparse.ArgumentParser) -> None:
+    """``--backend``, ``--workers`` and ``--address``: the options of every sweep command."""
+    parser.add_argument("--backend", choices=BACKENDS, default="local",
+                        help="where episodes run: local processes (default) or Ray tasks "
+                             "(docs/cluster.md)")
+    parser.add_argument("--workers", type=int, default=None,
+                        help="local: parallel processes (default 1 = inline); ray without "
+                             "--address: CPUs of the local Ray instance (default all cores)")
+    parser.add_argument("--address", default=None,
+                        help="ray: the cluster to join, e.g. auto or HEAD_IP:6379 (default: "
+                             "start a local instance)")
 
 
 class EpisodeFailed(RuntimeError):
