@@ -56,7 +56,7 @@ def test_replay_writes_a_playable_video_of_the_evaluated_episode(tmp_path: Path,
     if suffix == ".gif":
         return
     # the filmed episode is the one training.evaluate runs (the film does not perturb it)
-    task = EpisodeTask("random", "box-0", 0, 3, 2, 16, DEFAULT_ENV_FACTORY, str(tmp_path))
+    task = EpisodeTask("random", "box-0", 0, 3, 2, 16, DEFAULT_ENV_FACTORY)
     last = run_episode(task)[-1]
     for p, (lo, hi) in res["intervals"].items():
         width = last[f"width_{p}"]

@@ -108,7 +108,7 @@ def agents_figure(tables: Mapping[str, Any], parameters: Sequence[str],
     fig.supxlabel("experiments")
     fig.supylabel("normalised width, IQM (prior = 1)")
     fig.tight_layout(rect=(0, 0, 0.88, 1))
-    _save(fig, path)
+    save_figure(fig, path)
 
 
 def write_plots(tables: Mapping[str, Any], out: pathlib.Path,
@@ -153,5 +153,5 @@ def plot_training_curve(run_dir: str | os.PathLike[str], out: str | os.PathLike[
     ax_w.set(xlabel="timesteps (experiments)", ylabel="final summed width ratio (of 11)")
     fig.suptitle(run.name, fontsize=9)
     fig.tight_layout()
-    _save(fig, pathlib.Path(out))
+    save_figure(fig, pathlib.Path(out))
     return pathlib.Path(out)

@@ -186,7 +186,7 @@ def replay(cfg: ReplayConfig) -> dict[str, Any]:
     cfg.validate()
     start = time.perf_counter()
     task = EpisodeTask(cfg.agent, cfg.obj, cfg.episode, cfg.seed, cfg.experiments,
-                       cfg.particles, DEFAULT_ENV_FACTORY, "")
+                       cfg.particles, DEFAULT_ENV_FACTORY)
     env_seed, agent_seed = task.seeds()
     agent = make_agent(cfg.agent)
     env = make_poke_env(cfg.obj, n_particles=cfg.particles, experiments=cfg.experiments)
