@@ -110,6 +110,11 @@ def _slow_cfg(out: pathlib.Path, **kw) -> ev.EvalConfig:
     return test_evaluate._cfg(out, env_factory=SLOW, **kw)
 
 
+def _stored(out: pathlib.Path) -> list[pathlib.Path]:
+    """The stored episode files (not a temporary file being written, ``.<name>...``)."""
+    return sorted(p for p in (out / "episodes").glob("*.json") if not p.name.startswith("."))
+
+
 def _interrupt_cli(out: pathlib.Path, backend: str, after: int) -> str:
     """Run the command line in a subprocess, SIGINT it once ``after`` episodes are stored;
     returns its stderr."""
@@ -124,7 +129,7 @@ def _interrupt_cli(out: pathlib.Path, backend: str, after: int) -> str:
     proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 180
-    while len(list((out / "episodes").glob("*.json"))) < after:
+    while len(_stored(out)) < after:
         assert proc.poll() is None, proc.communicate()[1][-2000:]
         assert time.monotonic() < deadline, "the run stored no episodes in 180 s"
         time.sleep(0.05)
@@ -144,7 +149,7 @@ def test_interrupted_run_resumes_to_the_same_results_csv(tmp_path, backend, monk
     n_total = len(_slow_cfg(ref).tasks())
     out = tmp_path / backend
     err = _interrupt_cli(out, backend, after=3)
-    stored = sorted((out / "episodes").glob("*.json"))
+    stored = _stored(out)
     assert 3 <= len(stored) < n_total
     assert not (out / "results.csv").exists()
     assert [p for p in out.rglob("*") if p.name.startswith(".")] == []  # no temporary files
@@ -155,5 +160,5 @@ def test_interrupted_run_resumes_to_the_same_results_csv(tmp_path, backend, monk
     ev.evaluate(_slow_cfg(out, backend=backend, workers=2 if backend == "ray" else 1))
     assert (out / "results.csv").read_bytes() == (ref / "results.csv").read_bytes()
     assert (out / "summary.md").read_bytes() == (ref / "summary.md").read_bytes()
-    assert len(list((out / "episodes").glob("*.json"))) == n_total
+    assert len(_stored(out)) == n_total
     assert results_io.read_episode(stored[0], {}) is None  # keys are checked on resume

@@ -25,7 +25,7 @@ import numpy as np
 from stable_baselines3.common.callbacks import BaseCallback, CheckpointCallback, EvalCallback
 
 from poke_gym import PARAMETER_NAMES
-from training.results_io import atomic_write
+from poke_gym.atomic import atomic_write
 
 EPISODE_COLUMNS = ("timesteps", "env", "return", "length", "total_width", "coverage", "ess")
 """Columns of ``episodes.csv``."""
