@@ -101,13 +101,17 @@ def agents_figure(tables: Mapping[str, Any], parameters: Sequence[str],
         ax.set_title(a, fontsize=10)
         ax.set_ylim(0.0, 1.05)
         ax.grid(alpha=0.3)
-    for ax in list(axes.flat)[len(names):]:
+    spare = list(axes.flat)[len(names):]
+    for ax in spare:
         ax.axis("off")
     handles, labels = axes.flat[0].get_legend_handles_labels()
-    fig.legend(handles, labels, loc="center right", fontsize=8)
+    if spare:  # the legend in the first empty panel
+        spare[0].legend(handles, labels, loc="center", fontsize=9, ncol=2)
+    else:
+        fig.legend(handles, labels, loc="center right", fontsize=8)
     fig.supxlabel("experiments")
     fig.supylabel("normalised width, IQM (prior = 1)")
-    fig.tight_layout(rect=(0, 0, 0.88, 1))
+    fig.tight_layout(rect=(0, 0, 1 if spare else 0.88, 1))
     save_figure(fig, path)
 
 
