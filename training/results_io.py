@@ -42,12 +42,19 @@ def check_name(kind: str, name: str) -> str:
     return name
 
 
-def episode_path(out_dir: str | os.PathLike[str], agent: str, obj: str, seed: int
-                 ) -> pathlib.Path:
-    """``DIR/episodes/<agent>__<object>__s<seed>.json``."""
+def episode_name(agent: str, obj: str, seed: int) -> str:
+    """``<agent>__<object>__s<seed>``, the stem of a comparison's episode file."""
     check_name("agent", agent)
     check_name("object", obj)
-    return pathlib.Path(out_dir) / "episodes" / f"{agent}__{obj}__s{int(seed)}.json"
+    return f"{agent}__{obj}__s{int(seed)}"
+
+
+def episode_file(store: str | os.PathLike[str], name: str) -> pathlib.Path:
+    """``<store>/<name>.json``; ValueError for a name that is not safe in a file name."""
+    if not isinstance(name, str) or not _SAFE.match(name) or name.startswith("."):
+        raise ValueError(f"episode name {name!r} must be letters, digits and _.+- "
+                         "(not starting with '.')")
+    return pathlib.Path(store) / f"{name}.json"
 
 
 def write_episode(path: pathlib.Path, key: Mapping[str, Any], rows: Sequence[Row]) -> None:
@@ -55,7 +62,7 @@ def write_episode(path: pathlib.Path, key: Mapping[str, Any], rows: Sequence[Row
 
     Parameters
     ----------
-    path : from :func:`episode_path`.
+    path : from :func:`episode_file`.
     key : what the episode's result depends on (agent, object, seed, settings); a rerun reuses
         the file only if its key is equal.
     rows : the episode's rows (JSON-serialisable scalars).
@@ -150,6 +157,7 @@ def summary_markdown(tables: Mapping[str, Any], cfg: Any) -> str:
     k = int(tables["experiments"])
     pct = f"{100 * tables['level']:g}%"
     agents = list(tables["agents"])
+    ref = tables.get("reference")
     lines = [
         "# Planner comparison", "",
         f"Agents {', '.join(agents)}; {len(cfg.objects)} objects ({', '.join(cfg.objects)}); "
@@ -158,14 +166,19 @@ def summary_markdown(tables: Mapping[str, Any], cfg: Any) -> str:
         "Width = summed normalised bound width (sum over the 11 parameters of the 95% credal "
         "interval's width over the prior's; 11 = the prior). IQM = interquartile mean over "
         f"episodes; brackets: {pct} stratified-bootstrap confidence intervals (seeds resampled "
-        "within each object). Halving = experiments until the width is at most half the "
-        f"prior's (median; >{k} = not within the budget).", "",
-        "| agent | episodes | final width (IQM) | experiments to halve (median) |",
-        "|---|---|---|---|",
+        "within each object; rliable). Halving = experiments until the width is at most half "
+        f"the prior's (median; >{k} = not within the budget)."
+        + (f" P(narrower than {ref}) = probability of improvement: the chance that the "
+           f"agent's final width is below {ref}'s on the same object (ties count half), "
+           "averaged over the objects; 0.5 = no difference." if ref else ""), "",
+        "| agent | episodes | final width (IQM) | "
+        + (f"P(narrower than {ref}) | " if ref else "") + "experiments to halve (median) |",
+        "|---|---|---|" + ("---|" if ref else "") + "---|",
     ]
     for a in agents:
         t = tables["agents"][a]
-        lines.append(f"| {a} | {t['n_episodes']} | {_est(t['final'])} | "
+        imp = "" if not ref else (f"{_est(t['improvement'])} | " if a != ref else "- | ")
+        lines.append(f"| {a} | {t['n_episodes']} | {_est(t['final'])} | {imp}"
                      f"{_est(t['halving'], censor=k + 1)} |")
     lines += _reach_section(tables, agents, k, pct)
     lines += ["", f"## Coverage after {k} experiments", "",
@@ -189,6 +202,14 @@ def summary_markdown(tables: Mapping[str, Any], cfg: Any) -> str:
             b = tables["agents"][a]["param"][p]
             cells.append(f"{_fmt(b.value[-1])} [{_fmt(b.lo[-1])}, {_fmt(b.hi[-1])}]")
         lines.append(f"| {p} | " + " | ".join(cells) + " |")
-    lines += ["", "Plots: `width.png` (width against experiments), `parameters.png` "
-              "(per parameter).", ""]
+    others = [a for a in agents if a != ref]
+    if ref and others:
+        lines += ["", f"## P(narrower final interval than {ref}), per parameter", "",
+                  "| parameter | " + " | ".join(others) + " |", "|---|" + "---|" * len(others)]
+        for p in params:
+            lines.append(f"| {p} | " + " | ".join(
+                _est(tables["agents"][a]["param_improvement"][p]) for a in others) + " |")
+    lines += ["", "Plots: `width.png` (width against experiments), `parameters.png` (per "
+              "parameter, agents compared), `agents.png` (per agent, its parameters' curves).",
+              ""]
     return "\n".join(lines)
