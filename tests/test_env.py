@@ -252,6 +252,34 @@ def test_unstable_simulation_truncates_and_keeps_belief():
     assert len(env.filter.history) == n_obs
 
 
+def test_a_tumbling_object_gives_no_observation_and_no_exception(monkeypatch):
+    """Seed 165 of random experiments tumbles its object in the 7th (the kinematics fit's
+    TooFastError used to escape env.step); the experiment now gives no observation."""
+    import poke_gym.envs.experiment as glue
+    from poke_gym.estimation import TooFastError
+
+    raised = []
+    original = glue.experiment_observations
+
+    def spy(*args, **kwargs):
+        try:
+            return original(*args, **kwargs)
+        except TooFastError:
+            raised.append(True)
+            raise
+
+    monkeypatch.setattr(glue, "experiment_observations", spy)
+    env = UnknownObjectPokeEnv(n_particles=32, budget=7)
+    env.reset(seed=165)
+    rng = np.random.default_rng(165)
+    for _ in range(7):
+        n_obs = len(env.filter.history)
+        _, _, te, tr, info = env.step(int(rng.integers(env.action_space.n)))
+    assert raised, "seed 165 no longer tumbles: pick another tumbling episode for this test"
+    assert tr and not info["simulation_unstable"]
+    assert len(env.filter.history) == n_obs  # the tumbling experiment added nothing
+
+
 def test_user_object_truth_is_analytic():
     env = UnknownObjectPokeEnv(object_mjcf=BOX, n_particles=32, budget=1)
     _, info = env.reset(seed=0)

@@ -423,3 +423,16 @@ def test_bad_inputs_raise():
     kin = estimate_kinematics(t, pos, rot, 1e-3, 1e-3, half_window=3)
     with pytest.raises(ValueError, match="margin"):
         motion_labels(kin, margin=float("nan"))
+
+
+def test_a_tumble_within_a_window_raises_too_fast_error():
+    """A spin of 25 rad/s turns the body by 5 rad within a +-10-sample window at 100 Hz: the
+    rotation fit refuses it with its own error type (the env drops such an experiment)."""
+    from poke_gym.estimation import TooFastError
+
+    t = np.arange(60) * 0.01
+    quats = Rotation.from_rotvec(np.outer(25.0 * t, [0.0, 0.0, 1.0])).as_quat(scalar_first=True)
+    pos = np.zeros((60, 3))
+    with pytest.raises(TooFastError, match="turns by more than"):
+        estimate_kinematics(t, pos, quats, 1e-4, 1e-3, half_window=10)
+    estimate_kinematics(t, pos, quats, 1e-4, 1e-3, half_window=3)  # short windows are fine

@@ -749,7 +749,8 @@ def test_cached_intervals_follow_every_change_of_the_belief(tmp_path, monkeypatc
     def fresh(filt, level=0.95):
         return BeliefState(rule=filt.rule, particles=filt.particles, log_lik=filt.log_lik,
                            log_weights=filt._logw, support=filt.prior.support(),
-                           weak=WEAK_PARAMETERS, pad_factor=1.0).interval_array(level)
+                           weak=WEAK_PARAMETERS, pad_factor=1.0,
+                           edges=filt._profile_edges()).interval_array(level)
 
     before = f.interval_array()
     out = f.interval_array()

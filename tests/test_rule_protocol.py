@@ -41,11 +41,11 @@ class FixedDropRule(LogLikRule):
         inside = self._inside(belief)
         return np.zeros(inside.size), inside.astype(float)
 
-    def extent(self, belief, level):
+    def extent(self, belief, level, joint=False):
         vals = belief.candidates[self._inside(belief)]
         return np.stack([vals.min(axis=0), vals.max(axis=0)], axis=1)
 
-    def margin(self, belief, level):
+    def margin(self, belief, level, joint=False):
         return np.zeros(belief.particles.shape[1])
 
     def scoring_room(self, level):

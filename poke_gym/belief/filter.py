@@ -51,6 +51,7 @@ from poke_gym.belief.hull_generators import HullGenerators, hull_generators
 from poke_gym.belief.maintenance import Maintenance
 from poke_gym.belief.observation import Observation, check_observation
 from poke_gym.belief.particles import N_PARAMS, Prior, to_physical
+from poke_gym.belief.profile import ProfileSearch
 from poke_gym.belief.rules import UpdateRule, make_rule
 from poke_gym.belief.smc import RandomWalkKernel, effective_sample_size
 from poke_gym.belief.state import BeliefState
@@ -132,6 +133,7 @@ class BoundedParticleFilter(Maintenance):
                                          "recoveries": 0.0, "cap_hit": 0.0}
         self.degenerate = False
         self._belief: BeliefState | None = None
+        self._profile = self._new_profile(int(rng.integers(2**63 - 1)))
 
     # ------------------------------------------------------------------ properties
     @property
@@ -220,6 +222,7 @@ class BoundedParticleFilter(Maintenance):
             self._check_degeneracy()
             if self.degenerate and self.options["auto_recover"] and self._rule.maintain:
                 self._rejuvenate()
+            self._advance_profile()
         except BaseException:
             self._restore(snapshot)
             raise
@@ -244,6 +247,7 @@ class BoundedParticleFilter(Maintenance):
         snapshot = self._snapshot()
         try:
             self._rejuvenate()
+            self._advance_profile()
         except BaseException:
             self._restore(snapshot)
             raise
@@ -252,6 +256,7 @@ class BoundedParticleFilter(Maintenance):
     def _rejuvenate(self) -> None:
         """The body of :meth:`rejuvenate` (not transactional on its own)."""
         self._stats["recoveries"] += 1
+        self._profile.reset()
         self._z = self.prior.sample(self._n, self.rng)
         self._logw = np.zeros(self._n)
         self._per_obs = self._history_matrix(self._z)
@@ -274,8 +279,68 @@ class BoundedParticleFilter(Maintenance):
             self._belief = BeliefState(rule=rule, particles=to_physical(self._z),
                                        log_lik=self._loglik, log_weights=self._logw,
                                        support=self._support, weak=WEAK_PARAMETERS,
-                                       pad_factor=pad)
+                                       pad_factor=pad, edges=self._profile_edges())
         return self._belief
+
+    # ------------------------------------------------------------ marginal intervals
+    def _new_profile(self, seed: int) -> ProfileSearch:
+        names = set(self.options["profile_parameters"])
+        return ProfileSearch(tuple(self.options["profile_levels"]),
+                             int(self.options["profile_iterations"]),
+                             int(self.options["profile_batch"]),
+                             np.array([n in names for n in PARAMETER_NAMES]), seed)
+
+    def _advance_profile(self, iterations: int | None = None) -> None:
+        """Move the marginal intervals' edge points on (:class:`ProfileSearch`; its own
+        generators, seeded from the filter's at construction)."""
+        its = self._profile.iterations if iterations is None else int(iterations)
+        if not self._history or its <= 0 or not self._rule.maintain:
+            return
+        box = self.prior.coordinate_box()
+        self._profile.advance(self._profile_score, self._z, self._loglik,
+                              1e-3 * (box[:, 1] - box[:, 0]), its)
+
+    def _profile_score(self, zv: NDArray[np.float64], thr: NDArray[np.float64]
+                       ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        """Cumulative log-likelihood of points ``zv`` (k, 11) over the history, with exact
+        early rejection below ``thr`` (k,) (:data:`poke_gym.belief.profile.ScoreFn`); points
+        outside the prior's support are dropped."""
+        k = zv.shape[0]
+        out, alive = np.full(k, -np.inf), np.zeros(k, dtype=bool)
+        inside = self.prior.contains(zv)
+        if np.any(inside):
+            t = len(self._history)
+            order = np.argsort(-np.std(self._per_obs, axis=0), kind="stable")
+            per, ok = self._score(zv[inside], thr[inside], np.ones(t), order)
+            rows = np.flatnonzero(inside)
+            out[rows] = np.where(ok, per.sum(axis=1), -np.inf)
+            alive[rows] = ok
+        return out, alive
+
+    def search_profile(self, iterations: int) -> None:
+        """Run ``iterations`` more edge-search iterations now (for studies that want the
+        marginal intervals' edges found more thoroughly than the per-update budget does).
+
+        Raises
+        ------
+        ValueError
+            If a likelihood is not finite; the belief is then left exactly as it was.
+        """
+        snapshot = self._snapshot()
+        try:
+            self._advance_profile(iterations)
+        except BaseException:
+            self._restore(snapshot)
+            raise
+        self._belief = None
+
+    def _profile_edges(self) -> dict[float, tuple[NDArray[np.float64], NDArray[np.float64]]]:
+        out = {}
+        for lv in self._profile.levels:
+            edges, res = self._profile.edges(lv), self._profile.resolution(lv)
+            if edges is not None and res is not None:
+                out[lv] = (edges, res)
+        return out
 
     def what_if(self, observations: Sequence[Observation] = (), *,
                 scored: NDArray[np.intp] | None = None,
@@ -325,25 +390,29 @@ class BoundedParticleFilter(Maintenance):
                                               generators=self._generators(o))[0]
         return base.reweighted(gain, placement_weights=placement_weights)
 
-    def interval_array(self, level: float = 0.95) -> NDArray[np.float64]:
+    def interval_array(self, level: float = 0.95, joint: bool = False) -> NDArray[np.float64]:
         """(11, 2) credal intervals in ``PARAMETER_NAMES`` order (physical units).
 
-        Computed once per belief state and level (the env reads them several times a step);
-        every call returns a new array.
+        ``joint`` False (default): each parameter's marginal (profile-likelihood) interval at
+        ``level``; True: the projection of the joint credal set at ``level``. Computed once
+        per belief state, level and kind (the env reads them several times a step); every
+        call returns a new array.
         """
-        return self.belief().interval_array(level)
+        return self.belief().interval_array(level, joint)
 
-    def intervals(self, level: float = 0.95) -> dict[str, tuple[float, float]]:
-        """Per-parameter credal intervals ``{name: (lo, hi)}`` in ``PARAMETER_NAMES`` order."""
-        return self.belief().intervals(level)
+    def intervals(self, level: float = 0.95, joint: bool = False
+                  ) -> dict[str, tuple[float, float]]:
+        """Per-parameter credal intervals ``{name: (lo, hi)}`` in ``PARAMETER_NAMES`` order
+        (``joint`` as in :meth:`interval_array`)."""
+        return self.belief().intervals(level, joint)
 
-    def width_ratios(self, level: float = 0.95) -> dict[str, float]:
+    def width_ratios(self, level: float = 0.95, joint: bool = False) -> dict[str, float]:
         """Interval width over the prior's width, per parameter (1 = nothing learned)."""
-        return self.belief().width_ratios(level)
+        return self.belief().width_ratios(level, joint)
 
-    def total_width(self, level: float = 0.95) -> float:
+    def total_width(self, level: float = 0.95, joint: bool = False) -> float:
         """Sum of :meth:`width_ratios` over the 11 parameters."""
-        return float(sum(self.width_ratios(level).values()))
+        return float(sum(self.width_ratios(level, joint).values()))
 
     def diagnostics(self) -> dict[str, float]:
         """Scalars: ess, stages, moves, acceptance, unique fraction, degenerate, ..."""
@@ -368,6 +437,7 @@ class BoundedParticleFilter(Maintenance):
             "rng": self.rng.bit_generator.state, "kernel": (self._kernel.scale,
                                                             self._kernel.last_acceptance),
             "stats": dict(self._stats), "degenerate": self.degenerate,
+            "profile": self._profile.state_dict(),
         }
 
     def _restore(self, s: dict[str, Any]) -> None:
@@ -381,6 +451,7 @@ class BoundedParticleFilter(Maintenance):
         self.rng.bit_generator.state = s["rng"]
         self._kernel.scale, self._kernel.last_acceptance = s["kernel"]
         self._stats, self.degenerate = s["stats"], s["degenerate"]
+        self._profile.load_state_dict(s["profile"])
 
     def save(self, path: str | PathLike[str]) -> None:
         """Write the whole belief (particles, rule state, history, RNG state) atomically.

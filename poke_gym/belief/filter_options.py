@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 
+from poke_gym import PARAMETER_NAMES
 from poke_gym.belief.rules import make_rule
 
 __all__ = ["DEFAULT_OPTIONS", "RULE_KEYS", "check_filter_options", "check_options"]
@@ -31,6 +32,10 @@ DEFAULT_OPTIONS: dict[str, float | int | bool] = {
     "min_acceptance": 0.002,  # degenerate below this move acceptance rate
     "auto_recover": True,  # rejuvenate automatically when degenerate
     "hull_resolution": 16,  # sides of the circumscribed friction polygons (>= 3)
+    "profile_levels": (0.95,),  # levels whose marginal-interval edges are searched for
+    "profile_iterations": 2,  # edge-search iterations per update (0: particles only)
+    "profile_batch": 6,  # edge-search proposals per edge and iteration (>= 1)
+    "profile_parameters": ("mass", "com_x", "com_y", "com_z", "mu"),  # whose edges are searched
 }
 """Maintenance options of :class:`BoundedParticleFilter` and their defaults."""
 
@@ -67,7 +72,28 @@ def check_options(options: dict[str, Any]) -> dict[str, Any]:
     for key in ("jitter", "pad_factor", "min_unique", "min_acceptance", "min_accepted"):
         if not (np.isfinite(float(out[key])) and float(out[key]) >= 0.0):
             raise ValueError(f"{key} must be finite and >= 0")
+    for key, least in (("profile_iterations", 0), ("profile_batch", 1)):
+        val = out[key]
+        if isinstance(val, bool) or int(val) != val or int(val) < least:
+            raise ValueError(f"{key} must be an integer >= {least}, got {val!r}")
+    out["profile_levels"] = _levels(out["profile_levels"])
+    names = out["profile_parameters"]
+    if isinstance(names, str) or not all(n in PARAMETER_NAMES for n in names) or not names:
+        raise ValueError(f"profile_parameters must be names from {PARAMETER_NAMES}, got "
+                         f"{names!r}")
+    out["profile_parameters"] = tuple(n for n in PARAMETER_NAMES if n in set(names))
     return out
+
+
+def _levels(value: Any) -> tuple[float, ...]:
+    """``profile_levels`` as a sorted tuple of distinct floats in (0, 1)."""
+    try:
+        levels = tuple(sorted({float(x) for x in value}))
+    except (TypeError, ValueError):
+        raise ValueError(f"profile_levels must be a sequence of levels, got {value!r}") from None
+    if any(not (0.0 < x < 1.0) for x in levels):
+        raise ValueError(f"profile_levels must lie in (0, 1), got {value!r}")
+    return levels
 
 
 RULE_KEYS: tuple[str, ...] = ("rule", "rule_options")

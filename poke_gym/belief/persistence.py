@@ -74,6 +74,8 @@ def save_filter(filt: BoundedParticleFilter, path: str | PathLike[str]) -> None:
     arrays["meta"] = np.array(json.dumps(meta))
     for key, val in filt._rule.state_dict().items():
         arrays[f"rule__{key}"] = np.asarray(val)
+    for key, val in filt._profile.state_dict().items():
+        arrays[f"profile__{key}"] = np.asarray(val)
     for t, obs in enumerate(filt._history):
         for name in ARRAY_FIELDS:
             arrays[f"obs{t}__{name}"] = getattr(obs, name)
@@ -138,6 +140,9 @@ def load_filter(cls: type[BoundedParticleFilter], path: str | PathLike[str],
                              if key.startswith("rule__")})
     f._stats = {k2: float(v) for k2, v in meta["stats"].items()}
     f.degenerate = bool(meta["degenerate"])
+    f._profile = f._new_profile(0)  # (its generators' states are restored below)
+    f._profile.load_state_dict({key[9:]: v for key, v in arrays.items()
+                                if key.startswith("profile__")})
     f._belief = None
     return f
 

@@ -111,6 +111,11 @@ class BeliefState:
     pad_factor : the filter's multiplier of the rule's margin.
     scored : (k,) sorted indices of the particles the rule's set is taken from (a what-if's
         scored subset), or None for every particle.
+    edges : level -> ``(values, resolution)``, each (p, 2): the marginal intervals' edge
+        points the filter's search found at that level (physical values, below and above;
+        :class:`~poke_gym.belief.profile.ProfileSearch`) and the search's resolution there
+        (NaN in both for a parameter not searched).
+        Empty for a what-if and a derived state (their likelihood was not searched).
 
     The arrays are read-only copies.
     """
@@ -123,7 +128,9 @@ class BeliefState:
     weak: NDArray[np.bool_]
     pad_factor: float
     scored: NDArray[np.intp] | None = None
-    _cache: dict[float, Array] = field(default_factory=dict, init=False, repr=False)
+    edges: dict[float, tuple[Array, Array]] = field(default_factory=dict)
+    _cache: dict[tuple[float, bool], Array] = field(default_factory=dict, init=False,
+                                                    repr=False)
 
     def __post_init__(self) -> None:
         put = object.__setattr__
@@ -151,6 +158,16 @@ class BeliefState:
             put(self, "scored", idx)
         put(self, "particles", vals)
         put(self, "weak", weak)
+        edges = {}
+        for lv, (val, res) in dict(self.edges).items():
+            e, r = _frozen(val), _frozen(res)
+            same = np.isnan(e) == np.isnan(r)
+            if e.shape != (p, 2) or r.shape != (p, 2) or np.any(np.isinf(e)) \
+                    or not np.all(same) or np.any(r < 0):
+                raise ValueError(f"BeliefState: edges at level {lv} must be ({p}, 2), finite "
+                                 "or NaN (not searched) in both arrays, resolutions >= 0")
+            edges[float(lv)] = (e, r)
+        put(self, "edges", edges)
         put(self, "pad_factor", float(self.pad_factor))
 
     # ------------------------------------------------------------------ what rules read
@@ -179,16 +196,18 @@ class BeliefState:
         """Lower and upper probabilities of the candidates, (k,) each (the rule's)."""
         return self.rule.bounds(self)
 
-    def margin(self, level: float = 0.95) -> Array:
+    def margin(self, level: float = 0.95, joint: bool = False) -> Array:
         """(p, 2) outward margins (below, above): ``pad_factor`` times the rule's margin."""
-        return as_margin(self.pad_factor * np.asarray(self.rule.margin(self, float(level)),
-                                                      dtype=np.float64),
+        m = self.rule.margin(self, float(level), joint=joint)
+        return as_margin(self.pad_factor * np.asarray(m, dtype=np.float64),
                          self.particles.shape[1])
 
-    def interval_array(self, level: float = 0.95) -> Array:
+    def interval_array(self, level: float = 0.95, joint: bool = False) -> Array:
         """(p, 2) credal intervals ``(lo, hi)`` per column (physical units): the rule's extent
-        padded by :meth:`margin` and clipped to the support. Computed once per level; every
-        call returns a new array.
+        padded by :meth:`margin` and clipped to the support. ``joint`` False: each column's
+        marginal (profile) interval at ``level``; True: the projection of the joint credal
+        set at ``level`` (the rule's ``extent``). Computed once per level; every call returns
+        a new array.
 
         Raises
         ------
@@ -197,31 +216,32 @@ class BeliefState:
         """
         if not 0.0 < float(level) < 1.0:
             raise ValueError(f"level must be in (0, 1), got {level}")
-        key = float(level)
+        key = (float(level), bool(joint))
         if key not in self._cache:
-            ext = np.asarray(self.rule.extent(self, key), dtype=np.float64)
-            pad = self.margin(key)
+            ext = np.asarray(self.rule.extent(self, key[0], joint=key[1]), dtype=np.float64)
+            pad = self.margin(*key)
             sup = self.support
             lo = np.clip(ext[:, 0] - pad[:, 0], sup[:, 0], sup[:, 1])
             hi = np.clip(ext[:, 1] + pad[:, 1], sup[:, 0], sup[:, 1])
             self._cache[key] = np.stack([lo, hi], axis=1)
         return self._cache[key].copy()
 
-    def intervals(self, level: float = 0.95) -> dict[str, tuple[float, float]]:
+    def intervals(self, level: float = 0.95, joint: bool = False
+                  ) -> dict[str, tuple[float, float]]:
         """Per-parameter credal intervals ``{name: (lo, hi)}`` in ``PARAMETER_NAMES`` order
-        (for a state of the 11 parameters)."""
-        arr = self.interval_array(level)
+        (for a state of the 11 parameters; ``joint`` as in :meth:`interval_array`)."""
+        arr = self.interval_array(level, joint)
         return {name: (float(arr[i, 0]), float(arr[i, 1]))
                 for i, name in enumerate(self._names())}
 
-    def width_ratio_array(self, level: float = 0.95) -> Array:
+    def width_ratio_array(self, level: float = 0.95, joint: bool = False) -> Array:
         """(p,) interval width over the support's width (1 = nothing learned)."""
-        arr = self.interval_array(level)
+        arr = self.interval_array(level, joint)
         return (arr[:, 1] - arr[:, 0]) / (self.support[:, 1] - self.support[:, 0])
 
-    def width_ratios(self, level: float = 0.95) -> dict[str, float]:
+    def width_ratios(self, level: float = 0.95, joint: bool = False) -> dict[str, float]:
         """:meth:`width_ratio_array` per parameter name."""
-        ratio = self.width_ratio_array(level)
+        ratio = self.width_ratio_array(level, joint)
         return {name: float(ratio[i]) for i, name in enumerate(self._names())}
 
     def spread_ratios(self) -> Array:
@@ -266,7 +286,7 @@ class BeliefState:
             logw = full
         else:
             logw = self.log_weights + full if self.rule.maintain else self.log_weights
-        return replace(self, log_lik=ll, log_weights=logw)
+        return replace(self, log_lik=ll, log_weights=logw, edges={})
 
     def of(self, values: Array, support: Array, weak: NDArray[np.bool_] | None = None
            ) -> BeliefState:
@@ -280,5 +300,5 @@ class BeliefState:
         """
         vals = np.asarray(values, dtype=np.float64)
         q = vals.shape[1] if vals.ndim == 2 else -1
-        return replace(self, particles=vals, support=support,
+        return replace(self, particles=vals, support=support, edges={},
                        weak=np.zeros(q, dtype=bool) if weak is None else weak)

@@ -77,6 +77,17 @@ def number(least: float, strict: bool) -> Check:
     return check
 
 
+def level(name: str, v: Any) -> float:
+    """A credibility level: a finite number in (0, 1)."""
+    try:
+        x = float(v)
+    except (TypeError, ValueError):
+        x = float("nan")
+    if isinstance(v, bool) or not 0.0 < x < 1.0:
+        raise _bad(name, "a level in (0, 1)", v)
+    return x
+
+
 def positive_range(name: str, v: Any) -> tuple[float, float]:
     """A ``(lo, hi)`` pair with finite ``0 < lo < hi``."""
     try:
@@ -168,6 +179,8 @@ class EnvConfig:
         0.05, check=number(0.0, strict=True), doc="terminated when every width ratio is below")
     geometry_weight: float = setting(
         1.0, check=number(0.0, strict=False), doc="weight of the geometry reward term")
+    credal_level: float = setting(
+        0.95, check=level, doc="level of the reported intervals (marginal; the reward's too)")
     filter_options: dict[str, Any] = setting(
         check=filter_options, factory=lambda: dict(ENV_FILTER_OPTIONS),
         doc="filter options (and `rule`), over the env's")

@@ -19,7 +19,12 @@ from numpy.typing import NDArray
 
 from poke_gym.belief.observation import Observation
 from poke_gym.belief.particles import Prior
-from poke_gym.estimation import EstimationSettings, ExperimentEstimate, experiment_observations
+from poke_gym.estimation import (
+    EstimationSettings,
+    ExperimentEstimate,
+    TooFastError,
+    experiment_observations,
+)
 from poke_gym.geometry import GeometryBounds
 from poke_gym.mechanics.wrench import validate_footprint
 from poke_gym.sim import BehaviourResult, DepthImage, SensorNoise
@@ -339,7 +344,8 @@ def result_observations(result: BehaviourResult, geom: GeometryBounds, noise: Se
 
     Returns
     -------
-    ExperimentEstimate, or None if the record is too short to fit.
+    ExperimentEstimate, or None if the record is too short to fit or the object turns too
+    far within a fit window (a tumble: :class:`~poke_gym.estimation.TooFastError`).
     """
     s = cfg.estimation
     st = block_average(result, cfg.block, cfg.contact_force)
@@ -369,10 +375,13 @@ def result_observations(result: BehaviourResult, geom: GeometryBounds, noise: Se
         return [lab if lab in cfg.motions and ok else None
                 for lab, ok in zip(raw, keep, strict=True)]
 
-    est = experiment_observations(
-        st.times, st.marker_pos, st.marker_quat, np.asarray(noise.marker_pos) * scale,
-        np.asarray(noise.marker_rot) * scale, st.contact_point, st.tip_force, force_cov, foot,
-        in_contact=touching, contact_cov=contact_cov, settings=s, label_filter=refuse)
+    try:
+        est = experiment_observations(
+            st.times, st.marker_pos, st.marker_quat, np.asarray(noise.marker_pos) * scale,
+            np.asarray(noise.marker_rot) * scale, st.contact_point, st.tip_force, force_cov,
+            foot, in_contact=touching, contact_cov=contact_cov, settings=s, label_filter=refuse)
+    except TooFastError:  # a tumble: too fast for the fit window, no observation (sound)
+        return None
     return replace(est, observations=[model_error_split(o, cfg) for o in est.observations])
 
 

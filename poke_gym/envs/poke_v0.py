@@ -175,14 +175,15 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
         add_view(self.geometry, self.world.silhouette(), self._pose,
                  pose_error(cfg.noise, glue, _REST), glue)
         self.prior = make_prior(self.geometry, cfg.mass_range, cfg.mu_range)
+        options = {"profile_levels": (cfg.credal_level,), **cfg.filter_options}
         self.filter = BoundedParticleFilter(self.prior, cfg.n_particles, rng=self._filter_rng,
-                                            **cfg.filter_options)
+                                            **options)
         self._support = self.prior.support()
         self._outer0 = self.geometry.outer_volume()
         self._steps = 0
         self._view_conflicts = 0
         self._outcome = Outcome(max_observations=glue.estimation.max_instants)
-        self._width = self.filter.total_width()
+        self._width = self.filter.total_width(cfg.credal_level)
         self._gap = self._geometry_gap()
         info = self._info({"width": 0.0, "geometry": 0.0}, unstable=False)
         return self._obs(), info
@@ -218,12 +219,12 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
             except ValueError:  # the view contradicts the bounds (kept as they were)
                 self._view_conflicts += 1
         self._outcome = self._outcome_of(result, obs_list, a)
-        width, gap = self.filter.total_width(), self._geometry_gap()
+        width, gap = self.filter.total_width(cfg.credal_level), self._geometry_gap()
         terms = {"width": float(self._width - width),
                  "geometry": float(cfg.geometry_weight * (self._gap - gap))}
         self._width, self._gap = width, gap
         reward = float(sum(terms.values()))
-        ratios = self.filter.width_ratios()
+        ratios = self.filter.width_ratios(cfg.credal_level)
         terminated = bool(max(ratios.values()) < cfg.width_tolerance)
         truncated = bool(self._steps >= cfg.budget and not terminated)
         return self._obs(), reward, terminated, truncated, self._info(terms, unstable=False)
@@ -257,7 +258,7 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
 
     def _obs(self) -> NDArray[np.float32]:
         cfg = self.config
-        return belief_vector(self.filter.interval_array(), self._support,
+        return belief_vector(self.filter.interval_array(cfg.credal_level), self._support,
                              self.geometry.summary(), self.geometry.directions, self._outer0,
                              self._outcome, self.n_actions, self._steps / cfg.budget,
                              self.filter.ess / cfg.n_particles, self.filter.degenerate,
@@ -268,10 +269,12 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
         g = self.geometry.summary()
         lo, hi = g.com_box
         diag = self.filter.diagnostics()
+        level = self.config.credal_level
         return {
             "truth": self.world.truth(),
-            "intervals": self.filter.intervals(),
-            "width_ratios": self.filter.width_ratios(),
+            "intervals": self.filter.intervals(level),
+            "joint_intervals": self.filter.intervals(level, joint=True),
+            "width_ratios": self.filter.width_ratios(level),
             "geometry": {"inner_volume": float(g.inner_volume),
                          "outer_volume": float(g.outer_volume),
                          "com_box": (lo.copy(), hi.copy()),
@@ -298,7 +301,8 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
         pos, quat = self.world.marker_pose()
         return self._renderer.render(self.world.model, self.world.data,
                                      (quat_to_mat(quat), pos), self.geometry,
-                                     self.filter.interval_array(), self._support,
+                                     self.filter.interval_array(self.config.credal_level),
+                                     self._support,
                                      np.array([truth[n] for n in PARAMETER_NAMES]))
 
     def close(self) -> None:

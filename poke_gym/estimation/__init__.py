@@ -7,7 +7,12 @@ ambiguous instants (``motion_labels``), the choice of a few informative instants
 ``experiment_observations`` chains them.
 """
 
-from poke_gym.estimation.kinematics import Kinematics, estimate_kinematics, fit_filters
+from poke_gym.estimation.kinematics import (
+    Kinematics,
+    TooFastError,
+    estimate_kinematics,
+    fit_filters,
+)
 from poke_gym.estimation.labels import motion_labels
 from poke_gym.estimation.observations import build_observations, instant_scores, select_instants
 from poke_gym.estimation.pipeline import (
@@ -17,6 +22,7 @@ from poke_gym.estimation.pipeline import (
 )
 
 __all__ = [
+    "TooFastError",
     "EstimationSettings",
     "ExperimentEstimate",
     "Kinematics",

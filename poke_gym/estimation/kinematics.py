@@ -22,6 +22,10 @@ _MAX_WINDOW_ANGLE = 2.0
 """Largest rotation (rad) allowed between a window's samples and its reference."""
 
 
+class TooFastError(ValueError):
+    """The object turns too far within a fit window for the rotation fit (a tumble)."""
+
+
 @dataclass(frozen=True)
 class Kinematics:
     """Per-instant kinematics of the marker frame, world frame, SI units.
@@ -157,7 +161,7 @@ def _rotation_fit(
     for _ in range(iterations + 1):
         r = so3_log(windows @ np.swapaxes(ref, -1, -2)[:, None])
         if np.linalg.norm(r, axis=-1).max() > _MAX_WINDOW_ANGLE:
-            raise ValueError(
+            raise TooFastError(
                 "estimate_kinematics: the object turns by more than "
                 f"{_MAX_WINDOW_ANGLE} rad within a window: use a smaller half_window")
         c0 = np.einsum("tw,twk->tk", filters[:, 0], r)

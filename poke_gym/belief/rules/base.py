@@ -87,21 +87,27 @@ class UpdateRule(ABC):
         """
 
     @abstractmethod
-    def extent(self, belief: BeliefState, level: float) -> NDArray[np.float64]:
+    def extent(self, belief: BeliefState, level: float, joint: bool = False
+               ) -> NDArray[np.float64]:
         """The credal set's extent per column, before the margin.
 
         Parameters
         ----------
         belief : the belief; ``belief.candidates`` (k, p) are the values the set is taken
-            from (physical units), ``belief.candidate_log_lik`` (k,) their log-likelihoods.
+            from (physical units), ``belief.candidate_log_lik`` (k,) their log-likelihoods;
+            ``belief.edges`` the marginal intervals' searched edge points, if any.
         level : credibility level in (0, 1), e.g. 0.95.
+        joint : False: each column's marginal interval at ``level``; True: the projection
+            of the joint credal set at ``level`` (a rule whose set is defined per column
+            answers the same for both).
 
         Returns
         -------
         (p, 2) array of ``(lo, hi)`` per column, ``lo <= hi``.
         """
 
-    def margin(self, belief: BeliefState, level: float) -> NDArray[np.float64]:
+    def margin(self, belief: BeliefState, level: float, joint: bool = False
+               ) -> NDArray[np.float64]:
         """Outward margin the extent is padded by (before the filter's ``pad_factor``).
 
         Default: ``margin_sd`` weighted population standard deviations per column (rules that
@@ -112,6 +118,7 @@ class UpdateRule(ABC):
         belief : the belief (``belief.spread``: (p,) population standard deviations;
             ``belief.weak``: (p,) the columns the data identify weakly).
         level : credibility level of the intervals.
+        joint : as in :meth:`extent`.
 
         Returns
         -------

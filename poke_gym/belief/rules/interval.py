@@ -222,9 +222,10 @@ class _IntervalBase(EvidenceRule):
     def bounds(self, belief: BeliefState) -> tuple[Array, Array]:
         return self._lower.copy(), self._upper.copy()
 
-    def extent(self, belief: BeliefState, level: float) -> Array:
+    def extent(self, belief: BeliefState, level: float, joint: bool = False) -> Array:
         """(p, 2) per column the shortest interval of lower probability >= ``level``
-        (:func:`~poke_gym.belief.credal.credal_interval`)."""
+        (:func:`~poke_gym.belief.credal.credal_interval`; defined per column, so ``joint``
+        changes nothing)."""
         vals = belief.candidates
         if vals.shape[0] != self._lower.size:
             raise ValueError(f"values: expected ({self._lower.size}, p), got {vals.shape}")

@@ -186,25 +186,48 @@ class LikelihoodRule(LogLikRule):
     def bounds(self, belief: BeliefState) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         return possibility_bounds(belief.candidate_log_lik)
 
-    def region_mask(self, log_lik: NDArray[np.float64], level: float) -> NDArray[np.bool_]:
-        """(k,) the particles whose range bounds the intervals: ``-2 (l - l_max) <=
-        chi2_{region_dof}(level) + slack``, at least ``min_region`` of them (``log_lik`` (k,)
-        their cumulative log-likelihoods)."""
-        extra = float(chi2.ppf(level, df=self.region_dof) - chi2.ppf(level, df=1))
+    def region_mask(self, log_lik: NDArray[np.float64], level: float, joint: bool = True
+                    ) -> NDArray[np.bool_]:
+        """(k,) the particles whose range bounds the intervals (``log_lik`` (k,) their
+        cumulative log-likelihoods), at least ``min_region`` of them: for the joint set
+        ``-2 (l - l_max) <= chi2_{region_dof}(level) + slack``, for the marginal intervals
+        the profile region ``-2 (l - l_max) <= chi2_1(level) + slack``."""
+        extra = float(chi2.ppf(level, df=self.region_dof) - chi2.ppf(level, df=1)) if joint \
+            else 0.0
         return wilks_region(log_lik, level, self.min_region, self.slack + extra)
 
-    def extent(self, belief: BeliefState, level: float) -> NDArray[np.float64]:
-        """(p, 2) the range of the region's particles (:meth:`region_mask`)."""
-        inside = belief.candidates[self.region_mask(belief.candidate_log_lik, level)]
-        return np.stack([inside.min(axis=0), inside.max(axis=0)], axis=1)
+    def extent(self, belief: BeliefState, level: float, joint: bool = False
+               ) -> NDArray[np.float64]:
+        """(p, 2) the range of the region's particles (:meth:`region_mask`); for the
+        marginal intervals joined with the searched edge points of the profile region at
+        ``level`` (``belief.edges``, :class:`~poke_gym.belief.profile.ProfileSearch`), which
+        lie in that region too."""
+        inside = belief.candidates[self.region_mask(belief.candidate_log_lik, level, joint)]
+        out = np.stack([inside.min(axis=0), inside.max(axis=0)], axis=1)
+        edges = None if joint else belief.edges.get(float(level))
+        if edges is not None:  # (NaN where a parameter was not searched)
+            out[:, 0] = np.fmin(out[:, 0], edges[0][:, 0])
+            out[:, 1] = np.fmax(out[:, 1], edges[0][:, 1])
+        return out
 
-    def margin(self, belief: BeliefState, level: float) -> NDArray[np.float64]:
+    def margin(self, belief: BeliefState, level: float, joint: bool = False
+               ) -> NDArray[np.float64]:
         """(p, 2) per side the larger of ``edge_factor`` times the :func:`edge_spacing` of
-        the region's particles and ``sd_floor`` (``weak_sd_floor`` where ``belief.weak``)
-        weighted population standard deviations."""
-        inside = belief.candidates[self.region_mask(belief.candidate_log_lik, level)]
-        return spacing_margin(inside, belief.spread, self.edge_gaps, self.edge_factor,
-                              self.sd_floors(belief.weak))
+        the region's particles and, for the joint set and the marginal intervals of the
+        parameters not searched, ``sd_floor`` (``weak_sd_floor`` where ``belief.weak``)
+        weighted population standard deviations; for the marginal intervals of the searched
+        parameters, the edge search's resolution
+        (:meth:`~poke_gym.belief.profile.ProfileSearch.resolution`, the extent of its last
+        step at each edge) instead of the floor."""
+        inside = belief.candidates[self.region_mask(belief.candidate_log_lik, level, joint)]
+        floor = spacing_margin(inside, belief.spread, self.edge_gaps, self.edge_factor,
+                               self.sd_floors(belief.weak))
+        edges = None if joint else belief.edges.get(float(level))
+        if edges is None:
+            return floor
+        spacing = self.edge_factor * edge_spacing(inside, self.edge_gaps)
+        searched = ~np.isnan(edges[1])
+        return np.where(searched, np.fmax(spacing, edges[1]), floor)
 
     def sd_floors(self, weak: NDArray[np.bool_]) -> NDArray[np.float64]:
         """(p,) the margin's floor per column, in population standard deviations, for the

@@ -1,0 +1,113 @@
+"""The marginal intervals' edge search (poke_gym.belief.profile) against an analytic profile.
+
+For a Gaussian log-likelihood ``l(z) = -(z - m)^T S^-1 (z - m) / 2`` the profile region of
+coordinate ``j`` at level ``L`` is ``m_j +- sqrt(chi2_1(L) S_jj)`` exactly; the searched edge
+points must never pass it (each is a point of the region) and must reach it closely, where the
+particles of the region alone fall well short of it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.stats import chi2
+
+from poke_gym import PARAMETER_NAMES
+from poke_gym.belief.particles import N_PARAMS
+from poke_gym.belief.profile import ProfileSearch
+
+SEARCHED = ("mass", "com_x", "com_y", "com_z", "mu")  # coordinate-aligned: z_j -> theta_j
+Z_INDEX = {"mass": 0, "com_x": 1, "com_y": 2, "com_z": 3, "mu": 4}
+
+
+def _gaussian(seed: int) -> tuple[np.ndarray, np.ndarray]:
+    rng = np.random.default_rng(seed)
+    m = np.concatenate([[np.log(0.8)], rng.uniform(-0.02, 0.02, 3), [np.log(0.4)],
+                        np.log(rng.uniform(0.02, 0.05, 3)), rng.uniform(-0.005, 0.005, 3)])
+    a = rng.standard_normal((N_PARAMS, N_PARAMS)) * 0.01
+    a[:, :5] *= 3.0  # correlated, a ridge through the searched coordinates
+    cov = a @ a.T + np.diag(np.full(N_PARAMS, 1e-6))
+    return m, cov
+
+
+def _score(m: np.ndarray, prec: np.ndarray, calls: list[int]):
+    def score(zv: np.ndarray, thr: np.ndarray):
+        d = zv - m
+        ll = -0.5 * np.einsum("ki,ij,kj->k", d, prec, d)
+        calls.append(zv.shape[0])
+        return ll, ll > thr
+    return score
+
+
+@pytest.mark.parametrize("seed", [0, 1])
+def test_edges_are_inside_the_region_and_reach_its_projection(seed):
+    m, cov = _gaussian(seed)
+    prec = np.linalg.inv(cov)
+    rng = np.random.default_rng(10 + seed)
+    z = rng.multivariate_normal(m, cov, size=128)
+    d = z - m
+    ll = -0.5 * np.einsum("ki,ij,kj->k", d, prec, d)
+    level = 0.95
+    mask = np.array([n in SEARCHED for n in PARAMETER_NAMES])
+    search = ProfileSearch((level,), iterations=40, batch=8, parameters=mask, seed=seed)
+    calls: list[int] = []
+    search.advance(_score(m, prec, calls), z, ll, np.full(N_PARAMS, 1e-6))
+    edges = search.edges(level)
+    assert np.all(np.isnan(edges[~mask])) and not np.any(np.isnan(edges[mask]))
+    half = np.sqrt(chi2.ppf(level, 1) * np.diag(cov))
+    inside = 2.0 * (ll.max() - ll) <= chi2.ppf(level, 1)
+    for name in SEARCHED:
+        j, k = PARAMETER_NAMES.index(name), Z_INDEX[name]
+        lo, hi = edges[j]
+        if name in ("mass", "mu"):  # log coordinates
+            lo, hi = np.log(lo), np.log(hi)
+        exact = (m[k] - half[k], m[k] + half[k])
+        # sound: the points found lie in the region, so never past its projection
+        assert lo >= exact[0] - 1e-9 and hi <= exact[1] + 1e-9, name
+        # and they reach it: within 5% of the half-width on both sides
+        assert lo <= exact[0] + 0.05 * half[k] and hi >= exact[1] - 0.05 * half[k], name
+        # the region's particles alone fall short (the reason for the search)
+        reach = (z[inside, k].max() - z[inside, k].min()) / (2 * half[k])
+        assert reach < 0.8, (name, reach)
+    res = search.resolution(level)
+    assert np.all(res[mask] >= 0) and np.all(np.isnan(res[~mask]))
+
+
+def test_state_round_trip_continues_identically():
+    m, cov = _gaussian(3)
+    prec = np.linalg.inv(cov)
+    z = np.random.default_rng(4).multivariate_normal(m, cov, size=64)
+    d = z - m
+    ll = -0.5 * np.einsum("ki,ij,kj->k", d, prec, d)
+    a = ProfileSearch((0.8, 0.95), iterations=3, batch=4, seed=7)
+    score = _score(m, prec, [])
+    a.advance(score, z, ll, np.full(N_PARAMS, 1e-6))
+    b = ProfileSearch((0.8, 0.95), iterations=3, batch=4, seed=99)
+    b.load_state_dict(a.state_dict())
+    a.advance(score, z, ll, np.full(N_PARAMS, 1e-6))
+    b.advance(score, z, ll, np.full(N_PARAMS, 1e-6))
+    for lv in (0.8, 0.95):
+        assert np.array_equal(a.edges(lv), b.edges(lv))
+
+
+def test_levels_are_searched_independently():
+    """The edges at 0.95 do not depend on which other levels are searched."""
+    m, cov = _gaussian(5)
+    prec = np.linalg.inv(cov)
+    z = np.random.default_rng(6).multivariate_normal(m, cov, size=64)
+    d = z - m
+    ll = -0.5 * np.einsum("ki,ij,kj->k", d, prec, d)
+    one = ProfileSearch((0.95,), iterations=4, batch=4, seed=1)
+    two = ProfileSearch((0.5, 0.95), iterations=4, batch=4, seed=1)
+    for s in (one, two):
+        s.advance(_score(m, prec, []), z, ll, np.full(N_PARAMS, 1e-6))
+    assert np.array_equal(one.edges(0.95), two.edges(0.95))
+
+
+@pytest.mark.parametrize("kw, word", [({"levels": (1.0,)}, "levels"),
+                                      ({"iterations": -1}, "iterations"),
+                                      ({"parameters": np.zeros(11, bool)}, "parameters")])
+def test_bad_settings_are_refused(kw, word):
+    args = {"levels": (0.95,), "iterations": 1, "batch": 2, **kw}
+    with pytest.raises(ValueError, match=word):
+        ProfileSearch(**args)
