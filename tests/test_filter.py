@@ -839,10 +839,10 @@ def test_pickled_filter_continues_bit_identically():
 
 
 def test_what_if_comes_from_the_filters_own_interval_code():
-    """The what-if with no observation is the filter's own belief, bit for bit (SMC weights
-    included); with observations it is the belief whose log-likelihoods and SMC weights gain
-    their profile log-likelihoods (compute_evidence as the oracle), on a subset too; the
-    filter is left untouched."""
+    """The what-if with no observation is the filter's own belief without its searched edge
+    points, bit for bit (SMC weights included); with observations it is the belief whose
+    log-likelihoods and SMC weights gain their profile log-likelihoods (compute_evidence as
+    the oracle), on a subset too; the filter is left untouched."""
     from dataclasses import replace
 
     _, obs, f = _run(45, 64, 6)
@@ -850,11 +850,15 @@ def test_what_if_comes_from_the_filters_own_interval_code():
         f.update(o)
     assert np.ptp(f._logw) > 0  # the last update kept unequal SMC weights
     before = (f.coordinates, f.log_lik, f.rng.bit_generator.state, f.interval_array())
-    assert f.what_if().interval_array().tobytes() == f.interval_array().tobytes()
+    plain = replace(f.belief(), edges={})  # a what-if's likelihood is not searched
+    assert f.belief().edges and not f.what_if().edges
+    assert f.what_if().interval_array().tobytes() == plain.interval_array().tobytes()
+    assert f.what_if().interval_array(joint=True).tobytes() == \
+        f.interval_array(joint=True).tobytes()
     gain = sum(compute_evidence(o, f.coordinates, 3 + t, f.options["jitter"], f._length,
                                 generators=hull_generators(o)).log_lik_max
                for t, o in enumerate(obs[3:]))
-    want = replace(f.belief(), log_lik=f.log_lik + gain, log_weights=f._logw + gain)
+    want = replace(plain, log_lik=f.log_lik + gain, log_weights=f._logw + gain)
     got = f.what_if(obs[3:])
     assert got.interval_array().tobytes() == want.interval_array().tobytes()
     assert np.array_equal(got.log_lik, f.log_lik + gain)

@@ -544,11 +544,14 @@ def test_fit_log_end_to_end(tmp_path: Path) -> None:
     assert (tmp_path / "fit.png").stat().st_size > 1000
     off = saved["outline_offset"]
     assert off["n_contacts"] > 3 and off["residual_std"] < 2e-3
-    for key in ("com_x", "com_y"):  # the interval holds the ranges it is built from
+    for key in ("com_x", "com_y"):  # the intervals hold the ranges they are built from
         b = saved["width_budget"][key]
         lo, hi = saved["intervals"][key]
-        assert lo <= b["region_range"][0] <= b["wilks_range"][0] <= b["wilks_range"][1]
-        assert b["wilks_range"][1] <= b["region_range"][1] <= hi
+        assert lo <= b["extent"][0] <= b["wilks_range"][0] <= b["wilks_range"][1]
+        assert b["wilks_range"][1] <= b["extent"][1] <= hi
+        jlo, jhi = saved["joint_intervals"][key]
+        assert jlo <= b["region_range"][0] <= b["wilks_range"][0]
+        assert b["wilks_range"][1] <= b["region_range"][1] <= jhi
         assert min(b["padding"]) >= 0.0
 
 

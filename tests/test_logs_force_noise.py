@@ -80,8 +80,9 @@ def test_line_of_action_against_world_frame() -> None:
 
 
 def test_width_budget_nests_and_pads_by_the_filter_margin() -> None:
-    """Wilks range inside the rule's region range inside the interval; the padding is the
-    filter's own margin (``BeliefState.margin``) where nothing clips."""
+    """Wilks range inside the marginal extent inside the marginal interval, the searched edge
+    points inside the extent; the joint region's range inside the joint interval; the padding
+    is the filter's own marginal margin (``BeliefState.margin``) where nothing clips."""
     from poke_gym import PARAMETER_NAMES
     from training.fit_log import build_prior, run_filter, summarise, width_budget
 
@@ -90,16 +91,21 @@ def test_width_budget_nests_and_pads_by_the_filter_margin() -> None:
     filt, skipped = run_filter(obs, build_prior(plate, 0.983), 48, seed=3)
     assert not skipped
     iv, _ = summarise(filt, True, 0.95)
+    joint, _ = summarise(filt, True, 0.95, joint=True)
     budget = width_budget(filt, iv, 0.95)
     margin = filt.belief().margin(0.95)
     for key in ("com_x", "com_y"):
         b = budget[key]
-        (w0, w1), (r0, r1), (i0, i1) = b["wilks_range"], b["region_range"], iv[key]
-        assert i0 <= r0 <= w0 <= w1 <= r1 <= i1
+        (w0, w1), (e0, e1), (i0, i1) = b["wilks_range"], b["extent"], iv[key]
+        assert i0 <= e0 <= w0 <= w1 <= e1 <= i1
+        s0, s1 = b["edge_range"]  # searched (a headline parameter)
+        assert e0 <= s0 <= s1 <= e1 and (e0 == s0 or e0 == w0) and (e1 == s1 or e1 == w1)
+        r0, r1 = b["region_range"]
+        assert joint[key][0] <= r0 <= w0 and w1 <= r1 <= joint[key][1]
         assert 1 <= b["wilks_particles"] <= b["region_particles"] <= 48
         lo_box, hi_box = filt.prior.com_box[0], filt.prior.com_box[1]
         j = list(PARAMETER_NAMES).index(key)
-        if r0 - margin[j, 0] > lo_box[j - 1]:  # not clipped by the prior's support
+        if e0 - margin[j, 0] > lo_box[j - 1]:  # not clipped by the prior's support
             assert b["padding"][0] == pytest.approx(margin[j, 0], rel=1e-9)
-        if r1 + margin[j, 1] < hi_box[j - 1]:
+        if e1 + margin[j, 1] < hi_box[j - 1]:
             assert b["padding"][1] == pytest.approx(margin[j, 1], rel=1e-9)

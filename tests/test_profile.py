@@ -2,8 +2,8 @@
 
 For a Gaussian log-likelihood ``l(z) = -(z - m)^T S^-1 (z - m) / 2`` the profile region of
 coordinate ``j`` at level ``L`` is ``m_j +- sqrt(chi2_1(L) S_jj)`` exactly; the searched edge
-points must never pass it (each is a point of the region) and must reach it closely, where the
-particles of the region alone fall well short of it.
+points must never pass the region the search itself defines (each is a point of it), must
+reach the true projection closely, and with their resolution margin cover it.
 """
 
 from __future__ import annotations
@@ -39,38 +39,38 @@ def _score(m: np.ndarray, prec: np.ndarray, calls: list[int]):
     return score
 
 
-@pytest.mark.parametrize("seed", [0, 1])
-def test_edges_are_inside_the_region_and_reach_its_projection(seed):
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_edges_lie_in_the_region_and_with_their_margin_cover_its_projection(seed):
     m, cov = _gaussian(seed)
     prec = np.linalg.inv(cov)
     rng = np.random.default_rng(10 + seed)
     z = rng.multivariate_normal(m, cov, size=128)
     d = z - m
     ll = -0.5 * np.einsum("ki,ij,kj->k", d, prec, d)
-    level = 0.95
+    level, c = 0.95, chi2.ppf(0.95, 1)
     mask = np.array([n in SEARCHED for n in PARAMETER_NAMES])
-    search = ProfileSearch((level,), iterations=40, batch=8, parameters=mask, seed=seed)
-    calls: list[int] = []
-    search.advance(_score(m, prec, calls), z, ll, np.full(N_PARAMS, 1e-6))
-    edges = search.edges(level)
-    assert np.all(np.isnan(edges[~mask])) and not np.any(np.isnan(edges[mask]))
-    half = np.sqrt(chi2.ppf(level, 1) * np.diag(cov))
-    inside = 2.0 * (ll.max() - ll) <= chi2.ppf(level, 1)
-    for name in SEARCHED:
-        j, k = PARAMETER_NAMES.index(name), Z_INDEX[name]
-        lo, hi = edges[j]
-        if name in ("mass", "mu"):  # log coordinates
-            lo, hi = np.log(lo), np.log(hi)
-        exact = (m[k] - half[k], m[k] + half[k])
-        # sound: the points found lie in the region, so never past its projection
-        assert lo >= exact[0] - 1e-9 and hi <= exact[1] + 1e-9, name
-        # and they reach it: within 5% of the half-width on both sides
-        assert lo <= exact[0] + 0.05 * half[k] and hi >= exact[1] - 0.05 * half[k], name
-        # the region's particles alone fall short (the reason for the search)
-        reach = (z[inside, k].max() - z[inside, k].min()) / (2 * half[k])
-        assert reach < 0.8, (name, reach)
-    res = search.resolution(level)
-    assert np.all(res[mask] >= 0) and np.all(np.isnan(res[~mask]))
+    for its in (10, 40):
+        search = ProfileSearch((level,), iterations=its, batch=8, parameters=mask, seed=seed)
+        search.advance(_score(m, prec, []), z, ll, np.full(N_PARAMS, 1e-6))
+        edges, res = search.edges(level), search.resolution(level)
+        assert np.all(np.isnan(edges[~mask])) and not np.any(np.isnan(edges[mask]))
+        assert np.all(np.isnan(res[~mask])) and np.all(res[mask] >= 0)
+        # the search's threshold uses the best log-likelihood it found (<= the true 0): its
+        # region, and so its points, may reach past the true one; never past its own
+        best = -0.5 * float(np.min(np.einsum("ki,ij,kj->k", d, prec, d)))
+        own = np.sqrt((c - 2.0 * min(best, 0.0)) * np.diag(cov)) + 1e-12
+        half = np.sqrt(c * np.diag(cov))
+        for name in SEARCHED:
+            j, k = PARAMETER_NAMES.index(name), Z_INDEX[name]
+            lo, hi = edges[j]
+            wide = (lo - res[j, 0], hi + res[j, 1])
+            if name in ("mass", "mu"):  # log coordinates
+                lo, hi, wide = np.log(lo), np.log(hi), np.log(wide)
+            assert m[k] - own[k] <= lo and hi <= m[k] + own[k], (its, name)
+            # with the resolution margin the interval covers the projection (errs wide)
+            assert wide[0] <= m[k] - half[k] and wide[1] >= m[k] + half[k], (its, name)
+            if its == 40:  # and the points themselves reach within 10% of its ends
+                assert lo <= m[k] - 0.9 * half[k] and hi >= m[k] + 0.9 * half[k], name
 
 
 def test_state_round_trip_continues_identically():

@@ -16,12 +16,13 @@ from poke_gym.logs.recording import RecordedPush, planar_pose, planar_streams
 from poke_gym.logs.recording_io import read_recording, write_recording
 from tests.test_logs import HEX, OBJ, RECT1, TRAIN, raw_streams
 
-FIXTURE = Path(__file__).parent / "data" / "fit_log_mit_main.json"
+FIXTURE = Path(__file__).parent / "data" / "fit_log_mit.json"
 ROUND_TRIP = [HEX, TRAIN / "motion_surface=abs_shape=hex_a=0_v=100_i=1.000_s=0.600_t=-0.349.h5",
               TRAIN / "motion_surface=abs_shape=hex_a=0_v=50_i=4.000_s=0.700_t=1.396.h5"]
 FIT_ARGS = ["--outline", str(OBJ / "hex_ext.npy"), "--outline-yaw", "90", "--mass", "0.983",
             "--particles", "64", "--per-push-particles", "32", "--instants", "3"]
-"""The command of tests/data/fit_log_mit_main.json (written by main at 09ed239)."""
+"""The command of tests/data/fit_log_mit.json: ``python -m training.fit_log *FIT_ARGS --json OUT
+*ROUND_TRIP`` on the MIT files (regenerate it when the filter's figures change on purpose)."""
 
 needs_mit = pytest.mark.skipif(not TRAIN.is_dir(), reason="MIT push data not found")
 
@@ -196,9 +197,9 @@ def test_mit_conversion_keeps_the_streams_bit_for_bit() -> None:
 
 
 @needs_mit
-def test_mit_round_trip_reproduces_mains_figures(tmp_path: Path) -> None:
+def test_mit_round_trip_reproduces_the_mit_files_figures(tmp_path: Path) -> None:
     """fit_log on the MIT files, and on the same files converted to NPZ, CSV and HDF5,
-    gives exactly the figures main gave before the format existed (the fixture)."""
+    gives exactly the fixture's figures (fit_log on the MIT files themselves)."""
     from training.fit_log import main
 
     want = json.loads(FIXTURE.read_text())

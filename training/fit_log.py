@@ -15,14 +15,16 @@ alone. The plate (outline, thickness, tip height and radius) is what is declared
 the recordings carry, else the MIT set-up's (``training.fit_log_inputs``). Printed and
 written to OUT.json:
 
-- ``"intervals"``: the joint 95% credal intervals of ``com_x``, ``com_y`` (m, object
-  frame) and ``mu`` (with ``--mass``) or ``mu_m`` (mu times mass, kg, without it), plus the
-  other parameters;
+- ``"intervals"``: the marginal (profile-likelihood) 95% credal intervals of ``com_x``,
+  ``com_y`` (m, object frame) and ``mu`` (with ``--mass``) or ``mu_m`` (mu times mass, kg,
+  without it), plus the other parameters; ``"joint_intervals"``: the same for the joint
+  credal set (its projections, wider);
 - ``"pushes"``: per push its observations, its own intervals, or why it was skipped;
 - ``"disagree"``: pairs of pushes whose friction (or COM) intervals do not overlap;
 - ``"truth_proxy"``: the outline's area centroid (the COM of a uniform plate);
-- ``"width_budget"``: per COM coordinate, the ranges of the Wilks region's particles and of
-  the rule's larger region, and the padding added outside it;
+- ``"width_budget"``: per COM coordinate, the ranges of the Wilks region's particles, of the
+  searched edge points and of the joint set's larger region, the marginal extent and the
+  padding added outside it;
 - ``"plate"``: the plate's thickness, tip height and radius, and where each value came from;
 - two PNGs: ``--png`` (default OUT.png) of the outline, the pushes' contacts and the COM's
   credal region, and ``--intervals-png`` (default OUT_pushes.png) of each push's intervals
@@ -121,11 +123,13 @@ def load_pushes(sources: list[Source], plate: PlateSpec, config: LiftConfig) -> 
 
 
 def run_filter(
-    obs: list[Observation], prior: Prior, n_particles: int, seed: int, verbose: bool = False
+    obs: list[Observation], prior: Prior, n_particles: int, seed: int, verbose: bool = False,
+    level: float = 0.95,
 ) -> tuple[BoundedParticleFilter, list[str]]:
-    """Fold the observations into a fresh filter; returns it and any skipped-update notes."""
+    """Fold the observations into a fresh filter (its marginal intervals' edges searched at
+    ``level``); returns it and any skipped-update notes."""
     filt = BoundedParticleFilter(prior, n_particles, rule="likelihood",
-                                 rng=np.random.default_rng(seed))
+                                 rng=np.random.default_rng(seed), profile_levels=(level,))
     skipped = []
     start = time.perf_counter()
     for k, o in enumerate(obs):
@@ -141,17 +145,18 @@ def run_filter(
     return filt, skipped
 
 
-def summarise(filt: BoundedParticleFilter, mass_known: bool,
-              level: float) -> tuple[dict[str, list[float]], NDArray[np.float64]]:
-    """Credal intervals as ``{name: [lo, hi]}`` (with ``mu_m`` when the mass is unknown)
-    and the (k, 2) COM xy of the particles inside the likelihood-ratio region."""
-    iv = {k: [float(a), float(b)] for k, (a, b) in filt.intervals(level).items()}
+def summarise(filt: BoundedParticleFilter, mass_known: bool, level: float, joint: bool = False
+              ) -> tuple[dict[str, list[float]], NDArray[np.float64]]:
+    """Credal intervals as ``{name: [lo, hi]}`` (with ``mu_m`` when the mass is unknown):
+    marginal (``joint`` False) or the joint credal set's projections; and the (k, 2) COM xy
+    of the particles inside the likelihood-ratio region."""
+    iv = {k: [float(a), float(b)] for k, (a, b) in filt.intervals(level, joint).items()}
     parts = filt.particles
     names = list(PARAMETER_NAMES)
     mu_m = parts[:, names.index("mu")] * parts[:, names.index("mass")]
     pr = filt.prior
     support = np.array([[pr.mu[0] * pr.mass[0], pr.mu[1] * pr.mass[1]]])  # the prior's range
-    lo_hi = filt.belief().of(mu_m[:, None], support).interval_array(level)[0]
+    lo_hi = filt.belief().of(mu_m[:, None], support).interval_array(level, joint)[0]
     iv["mu_m"] = [float(lo_hi[0]), float(lo_hi[1])]
     if not mass_known:
         iv.pop("mu")
@@ -162,26 +167,36 @@ def summarise(filt: BoundedParticleFilter, mass_known: bool,
 
 def width_budget(filt: BoundedParticleFilter, iv: dict[str, list[float]],
                  level: float) -> dict[str, dict[str, list[float] | int]]:
-    """What makes up each COM interval, m: the range of the particles in the
-    likelihood-ratio (Wilks, 1 degree of freedom) region, the range of those in the rule's
-    larger region (``region_dof`` degrees of freedom, with its minimum size and slack, as
-    :class:`~poke_gym.belief.rules.likelihood.LikelihoodRule` builds it), and the padding the
-    interval adds outside that range (lower side, upper side; smaller where the prior's support
-    clips). ValueError for another update rule."""
+    """What makes up each marginal COM interval ``iv`` (m): the range of the particles in
+    the likelihood-ratio (Wilks, 1 degree of freedom) region, the range of the searched edge
+    points of that region (:class:`~poke_gym.belief.profile.ProfileSearch`, where searched),
+    the extent (the union of both, what the interval pads) and the padding the interval adds
+    outside it (lower side, upper side; smaller where the prior's support clips); and, for the
+    joint interval, the range of the rule's larger region (``region_dof`` degrees of freedom,
+    with its minimum size and slack, as
+    :class:`~poke_gym.belief.rules.likelihood.LikelihoodRule` builds it). ValueError for
+    another update rule."""
     rule = filt.rule
     if not isinstance(rule, LikelihoodRule):
         raise ValueError(f"width_budget: needs the likelihood rule, not {type(rule).__name__}")
     names = list(PARAMETER_NAMES)
-    masks = {"wilks": wilks_region(filt.log_lik, level, 1),  # the 1-dof region itself
-             "region": rule.region_mask(filt.log_lik, level)}  # the rule's own (size, slack)
+    belief = filt.belief()
+    extent = rule.extent(belief, level)
+    edges = belief.edges.get(float(level))
+    masks = {"wilks": rule.region_mask(filt.log_lik, level, joint=False),
+             "region": rule.region_mask(filt.log_lik, level, joint=True)}
     out: dict[str, dict[str, list[float] | int]] = {}
     for key in ("com_x", "com_y"):
-        v = filt.particles[:, names.index(key)]
+        j = names.index(key)
+        v = filt.particles[:, j]
         rec: dict[str, list[float] | int] = {}
         for tag, m in masks.items():
             rec[f"{tag}_range"] = [float(v[m].min()), float(v[m].max())]
             rec[f"{tag}_particles"] = int(m.sum())
-        lo, hi = rec["region_range"]
+        if edges is not None and not np.isnan(edges[0][j, 0]):
+            rec["edge_range"] = [float(edges[0][j, 0]), float(edges[0][j, 1])]
+        lo, hi = float(extent[j, 0]), float(extent[j, 1])
+        rec["extent"] = [lo, hi]
         rec["padding"] = [float(lo - iv[key][0]), float(iv[key][1] - hi)]
         out[key] = rec
     return out
@@ -320,8 +335,10 @@ def main(argv: list[str] | None = None) -> dict:
         raise ValueError("fit_log: no push gave an observation: " +
                          "; ".join(f"{p.path.name}: {p.reason}" for p in pushes))
     print(f"joint fit: {len(all_obs)} observations, {args.particles} particles", flush=True)
-    filt, skipped = run_filter(all_obs, prior, args.particles, args.seed, args.verbose)
+    filt, skipped = run_filter(all_obs, prior, args.particles, args.seed, args.verbose,
+                               args.level)
     iv, com = summarise(filt, args.mass is not None, args.level)
+    joint_iv, _ = summarise(filt, args.mass is not None, args.level, joint=True)
     _, centroid = polygon_area_centroid(plate.outline)
 
     per_push: dict[str, dict[str, list[float]]] = {}
@@ -333,7 +350,7 @@ def main(argv: list[str] | None = None) -> dict:
         elif not args.no_per_push:
             print(f"per-push fit {k + 1}/{len(pushes)}: {p.path.name}", flush=True)
             f1, sk = run_filter(p.obs, prior, args.per_push_particles or args.particles,
-                                args.seed + 1 + k)
+                                args.seed + 1 + k, level=args.level)
             per_push[p.path.name], _ = summarise(f1, args.mass is not None, args.level)
             rec["intervals"] = per_push[p.path.name]
             if sk:
@@ -344,6 +361,7 @@ def main(argv: list[str] | None = None) -> dict:
     out = {
         "friction_key": fric,
         "intervals": iv,
+        "joint_intervals": joint_iv,
         "level": args.level,
         "truth_proxy": {"centroid": centroid.tolist(), "com_z": plate.com_z},
         "outline_offset": outline_offset(pushes, plate, cfg),

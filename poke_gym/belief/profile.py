@@ -48,12 +48,19 @@ below their threshold and were dropped early; their value is an upper bound)."""
 _GROW, _SHRINK = 1.5, 0.6
 _MAX_SCALE, _START_SCALE = 3.0, 0.5
 
+SHORTFALL: float = 0.1
+"""The least margin of a searched edge, as a fraction of its distance from the highest-
+likelihood point: on Gaussian regions with correlated coordinates (``tests/test_profile.py``)
+the search stops 2-7% short of the projection's end after 10-40 iterations."""
+
 
 @dataclass
 class _Edges:
-    """The search state at one level: ``z`` (p, 2, 11) edge points (None before the first
-    search), ``scale`` (p, 2) step scales, ``step`` (p, 2) the last step's extent along the
-    parameter (physical units)."""
+    """The search state at one level, for the q searched parameters: ``z`` (q, 2, 11) edge
+    points (None before the first search), ``scale`` (q, 2) step scales, ``step`` (q, 2) the
+    search's resolution at each edge: the larger of the last step's extent along the
+    parameter and :data:`SHORTFALL` times the edge's distance from the best point (physical
+    units)."""
 
     z: Array | None
     scale: Array
@@ -249,6 +256,7 @@ class ProfileSearch:
             span = np.max(np.abs(val - cur[:, :, None]), axis=2)
             e.step = np.where(moved, g, span)
             e.scale = np.where(moved, np.minimum(e.scale * _GROW, _MAX_SCALE), e.scale * _SHRINK)
+        e.step = np.maximum(e.step, SHORTFALL * np.abs(_values(e.z, sel) - theta_best[:, None]))
         self._edges[lv] = e
 
 

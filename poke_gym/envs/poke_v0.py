@@ -123,6 +123,7 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
     | `mu_range` | `(0.05, 1.2)` | the prior's table friction range (lo, hi) |
     | `width_tolerance` | `0.05` | terminated when every width ratio is below |
     | `geometry_weight` | `1.0` | weight of the geometry reward term |
+    | `credal_level` | `0.95` | level of the reported intervals (marginal; the reward's too) |
     | `filter_options` | `{'hull_resolution': 12}` | filter options (and `rule`), over the env's |
     | `experiment` | `ExperimentConfig()` | settings of the sensor-to-belief glue |
     | `render_mode` | `None` | `"rgb_array"` or None |

@@ -198,13 +198,13 @@ class LikelihoodRule(LogLikRule):
 
     def extent(self, belief: BeliefState, level: float, joint: bool = False
                ) -> NDArray[np.float64]:
-        """(p, 2) the range of the region's particles (:meth:`region_mask`); for the
-        marginal intervals joined with the searched edge points of the profile region at
-        ``level`` (``belief.edges``, :class:`~poke_gym.belief.profile.ProfileSearch`), which
-        lie in that region too."""
+        """(p, 2) the range of the region's particles (:meth:`region_mask`), joined with the
+        searched edge points of the profile region at ``level`` (``belief.edges``,
+        :class:`~poke_gym.belief.profile.ProfileSearch`): points of the marginal region, so of
+        the joint one too (the joint set's projection then contains the marginal interval)."""
         inside = belief.candidates[self.region_mask(belief.candidate_log_lik, level, joint)]
         out = np.stack([inside.min(axis=0), inside.max(axis=0)], axis=1)
-        edges = None if joint else belief.edges.get(float(level))
+        edges = belief.edges.get(float(level))
         if edges is not None:  # (NaN where a parameter was not searched)
             out[:, 0] = np.fmin(out[:, 0], edges[0][:, 0])
             out[:, 1] = np.fmax(out[:, 1], edges[0][:, 1])
