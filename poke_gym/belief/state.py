@@ -206,8 +206,8 @@ class BeliefState:
         """(p, 2) credal intervals ``(lo, hi)`` per column (physical units): the rule's extent
         padded by :meth:`margin` and clipped to the support. ``joint`` False: each column's
         marginal (profile) interval at ``level``; True: the projection of the joint credal
-        set at ``level`` (the rule's ``extent``). Computed once per level; every call returns
-        a new array.
+        set at ``level`` (the rule's ``extent``), never narrower than the marginal interval.
+        Computed once per level and kind; every call returns a new array.
 
         Raises
         ------
@@ -223,6 +223,9 @@ class BeliefState:
             sup = self.support
             lo = np.clip(ext[:, 0] - pad[:, 0], sup[:, 0], sup[:, 1])
             hi = np.clip(ext[:, 1] + pad[:, 1], sup[:, 0], sup[:, 1])
+            if key[1]:  # the joint set's projection holds the marginal interval
+                marginal = self.interval_array(key[0], False)
+                lo, hi = np.minimum(lo, marginal[:, 0]), np.maximum(hi, marginal[:, 1])
             self._cache[key] = np.stack([lo, hi], axis=1)
         return self._cache[key].copy()
 
