@@ -37,18 +37,26 @@ WIDTH_MAX = 0.40
 
 
 def run_episode(seed: int, experiments: int, particles: int,
-                glue: dict[str, Any] | None = None) -> dict[str, Any]:
+                glue: dict[str, Any] | None = None,
+                levels: tuple[float, ...] | None = None) -> dict[str, Any]:
     """One episode of random experiments; returns truth, final intervals, widths, flags.
 
-    ``glue`` overrides fields of :class:`poke_gym.envs.experiment.ExperimentConfig`.
+    ``glue`` overrides fields of :class:`poke_gym.envs.experiment.ExperimentConfig`. With
+    ``levels`` the env searches its marginal intervals' edges at each of them too, and the
+    record holds the final marginal and joint intervals at every level
+    (:func:`benchmarks.coverage.interval_record`), the prior's support and the filter's
+    health (ESS and distinct particles over the particle count).
     """
     import gymnasium
 
     import poke_gym  # noqa: F401  (registers the env)
+    from benchmarks.coverage import interval_record
+    from poke_gym import PARAMETER_NAMES
     from poke_gym.envs.experiment import ExperimentConfig
 
+    options = {} if levels is None else {"profile_levels": tuple(levels)}
     env = gymnasium.make("UnknownObjectPoke-v0", n_particles=particles, budget=experiments,
-                         experiment=ExperimentConfig(**(glue or {})))
+                         experiment=ExperimentConfig(**(glue or {})), filter_options=options)
     _, info = env.reset(seed=seed)
     rng = np.random.default_rng(seed)
     t0 = time.perf_counter()
@@ -60,13 +68,23 @@ def run_episode(seed: int, experiments: int, particles: int,
         if terminated or truncated:
             break
     truth, iv = info["truth"], info["intervals"]
-    env.close()
-    return {
+    out = {
         "seed": seed, "steps": steps, "unstable": unstable, "seconds": time.perf_counter() - t0,
         "inside": {k: bool(iv[k][0] <= truth[k] <= iv[k][1]) for k in iv},
         "width_ratio": dict(info["width_ratios"]), "degenerate": bool(info["degenerate"]),
         "n_observations": int(info["n_observations"]),
     }
+    if levels is not None:
+        filt = env.unwrapped.filter
+        sup = env.unwrapped.prior.support()
+        out.update(truth={k: float(truth[k]) for k in PARAMETER_NAMES},
+                   support={k: [float(sup[i, 0]), float(sup[i, 1])]
+                            for i, k in enumerate(PARAMETER_NAMES)},
+                   intervals=interval_record(filt, levels),
+                   health={"ess": float(filt.ess) / particles,
+                           "unique": float(filt.diagnostics().get("unique", np.nan))})
+    env.close()
+    return out
 
 
 @dataclass(frozen=True)

@@ -11,6 +11,8 @@ an independent forward implementation), a prior from the object's geometry
 observations. Written to the JSON file (atomically):
 
 - ``"coverage"``: parameter -> fraction of seeds whose truth lies in the final 95% interval,
+- ``"coverage_by_level"``: level -> parameter -> the same for the marginal intervals at each
+  level of ``benchmarks.coverage.LEVELS`` (``"joint_coverage_by_level"``: the joint ones),
 - ``"width_ratio"``: parameter -> median final interval width over the prior's,
 
 for the rule run (``--rule``, default ``"likelihood"``). Without ``--rule`` every registered
@@ -37,6 +39,7 @@ import numpy as np
 from tqdm import tqdm
 
 from benchmarks import synthetic
+from benchmarks.coverage import KINDS, LEVELS, coverage_table, interval_record
 from poke_gym import PARAMETER_NAMES
 from poke_gym.belief.filter import BoundedParticleFilter
 from poke_gym.belief.rules import available_rules
@@ -62,6 +65,8 @@ class Job:
     n_observations : K.
     n_particles : P.
     level : credibility level of the intervals.
+    levels : the levels whose marginal and joint intervals are recorded for the calibration
+        (``benchmarks.coverage``); the marginal intervals' edges are searched at each.
     """
 
     seed: int
@@ -69,6 +74,7 @@ class Job:
     n_observations: int
     n_particles: int
     level: float = 0.95
+    levels: tuple[float, ...] = LEVELS
 
 
 def run_job(job: Job) -> dict[str, Any]:
@@ -89,7 +95,8 @@ def run_job(job: Job) -> dict[str, Any]:
     curve: list[dict[str, float]] = []
     try:
         filt = BoundedParticleFilter(prior, job.n_particles, rule=job.rule,
-                                     rng=np.random.default_rng([7, job.seed]))
+                                     rng=np.random.default_rng([7, job.seed]),
+                                     profile_levels=tuple({job.level, *job.levels}))
         for obs in observations:
             filt.update(obs)
             curve.append({k: float(v) for k, v in filt.width_ratios(job.level).items()})
@@ -98,6 +105,10 @@ def run_job(job: Job) -> dict[str, Any]:
         out["inside"] = {k: bool(intervals[k][0] <= truth[k] <= intervals[k][1])
                          for k in PARAMETER_NAMES}
         out["width_ratio"] = curve[-1]
+        out["intervals_by_level"] = interval_record(filt, job.levels)
+        sup = prior.support()
+        out["support"] = {k: [float(sup[i, 0]), float(sup[i, 1])]
+                          for i, k in enumerate(PARAMETER_NAMES)}
         out["diagnostics"] = {k: float(v) for k, v in filt.diagnostics().items()
                               if np.isscalar(v)}
     except Exception as exc:  # a failed run is a result of the study, not a crash of it
@@ -129,8 +140,13 @@ def summarise(results: list[dict[str, Any]], n_observations: int) -> dict[str, A
         med_curve.append(float(np.median([_normalised(w) for w in rows] + pad)))
         for k in PARAMETER_NAMES:
             per_param[k].append(float(np.median([w[k] for w in rows] + pad)))
+    records = [{"truth": r["truth"], "intervals": r["intervals_by_level"],
+                "support": r["support"]} for r in ok]
+    by_level = {kind: coverage_table(records, kind) if records else {} for kind in KINDS}
     return {
         "coverage": coverage, "width_ratio": width, "seeds": n, "failures": n - len(ok),
+        "coverage_by_level": by_level["marginal"],
+        "joint_coverage_by_level": by_level["joint"],
         "errors": sorted({r["error"] for r in results if r["error"]}),
         "seconds_per_seed": float(np.mean([r["seconds"] for r in results])) if n else 0.0,
         "width_vs_observations": {"observations": list(range(1, n_observations + 1)),
@@ -264,6 +280,8 @@ def build_payload(args: argparse.Namespace, command: str, rules: list[str], rule
         "runs_done": len(results),
         "rule": rule,
         "coverage": by_rule[rule]["coverage"],
+        "coverage_by_level": by_rule[rule]["coverage_by_level"],
+        "joint_coverage_by_level": by_rule[rule]["joint_coverage_by_level"],
         "width_ratio": by_rule[rule]["width_ratio"],
         "targets": check_targets(by_rule[rule]),
         "seconds": seconds,

@@ -1,0 +1,258 @@
+"""Calibration of the credal intervals: coverage at several levels, env and synthetic.
+
+Usage::
+
+    python -m benchmarks.calibration --env-episodes 100 --env-seed 10000 --experiments 20 \\
+        --particles 128 --synthetic-seeds 50 --observations 50 --synthetic-particles 1024 \\
+        --json runs/calibration.json --plot runs/calibration.png [--workers 2]
+
+For the env: ``UnknownObjectPoke-v0`` on random objects (``reset(seed=env_seed + i)``) with
+``--experiments`` uniformly random behaviours (``benchmarks.env_coverage.run_episode``), the
+marginal intervals' edges searched at every level. For the synthetic study: the filter on
+``--observations`` pushes generated from the contact model (``benchmarks.filter_study``).
+Per study and level, for the marginal and the joint intervals: the fraction of runs whose
+truth lies inside (coverage), the median width over the prior's, and at the level of the
+targets the bias of the interval's centre (the median of (centre - truth) / width). The plot
+draws nominal against actual coverage with the band a calibrated interval falls in over that
+many runs (binomial, 95%). Every completed run is appended to ``OUT.runs.jsonl`` as it ends; a
+rerun with the same arguments takes those runs and does only the rest. ``--env-episodes 0`` or
+``--synthetic-seeds 0`` leaves a study out.
+
+Tuning discipline: constants are chosen on env seeds 0-999 and synthetic seeds 0-999; the
+reported figures come from seeds 10,000 and up (``--env-seed 10000 --synthetic-first-seed
+10000``), a block no tuning used.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Callable, Iterable
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from benchmarks.coverage import (
+    KINDS,
+    LEVELS,
+    bias_table,
+    calibration_plot,
+    coverage_table,
+    width_table,
+)
+from poke_gym.atomic import atomic_write
+
+ENV_PARAMS: tuple[str, ...] = ("mass", "mu", "com_x", "com_y")
+HEADLINE: tuple[str, ...] = ("mass", "mu", "com_x", "com_y", "com_z")
+TARGETS: dict[str, Any] = {
+    "env": {"coverage_95_min": 0.93, "coverage_80_mean": (0.72, 0.88),
+            "width_95_max": {"mass": 0.07, "mu": 0.15, "com_x": 0.09, "com_y": 0.09}},
+    "synthetic": {"coverage_95_mean": (0.92, 0.98), "coverage_80_mean": (0.72, 0.88)},
+}
+"""The calibration issue's targets (env: mass, mu, com_x, com_y; synthetic: the mean over
+mass, mu, com_x, com_y and com_z)."""
+
+
+def _env_run(args: tuple[int, int, int, tuple[float, ...]]) -> dict[str, Any]:
+    from benchmarks.env_coverage import run_episode
+
+    seed, experiments, particles, levels = args
+    rec = run_episode(seed, experiments, particles, levels=levels)
+    return {"study": "env", "seed": seed, **{k: rec[k] for k in (
+        "truth", "support", "intervals", "health", "steps", "n_observations", "degenerate",
+        "unstable", "seconds")}}
+
+
+def _synthetic_run(args: tuple[int, int, int, tuple[float, ...]]) -> dict[str, Any]:
+    from benchmarks.filter_study import Job, run_job
+
+    seed, observations, particles, levels = args
+    rec = run_job(Job(seed, "likelihood", observations, particles, levels=levels))
+    if rec["error"] is not None:
+        return {"study": "synthetic", "seed": seed, "error": rec["error"]}
+    d = rec["diagnostics"]
+    return {"study": "synthetic", "seed": seed, "truth": rec["truth"], "support": rec["support"],
+            "intervals": rec["intervals_by_level"], "error": None,
+            "health": {"ess": d["ess"] / particles, "unique": d.get("unique", float("nan"))},
+            "degenerate": bool(d["degenerate"]), "seconds": rec["seconds"]}
+
+
+def summarise(runs: list[dict[str, Any]], names: tuple[str, ...], level: str = "0.95"
+              ) -> dict[str, Any]:
+    """Coverage and width tables per kind, the bias at ``level``, and the filter's health."""
+    ok = [r for r in runs if r.get("error") is None]
+    if not ok:
+        return {"runs": len(runs), "failures": len(runs)}
+    out: dict[str, Any] = {"runs": len(runs), "failures": len(runs) - len(ok)}
+    for kind in KINDS:
+        out[kind] = {"coverage": coverage_table(ok, kind), "width": width_table(ok, kind),
+                     "bias": bias_table(ok, kind, level)}
+        cov = out[kind]["coverage"]
+        out[kind]["mean_coverage"] = {lv: float(np.mean([cov[lv][n] for n in names]))
+                                      for lv in cov}
+    health = [r["health"] for r in ok]
+    out["health"] = {"ess_median": float(np.median([h["ess"] for h in health])),
+                     "unique_median": float(np.median([h["unique"] for h in health])),
+                     "degenerate_runs": int(sum(bool(r["degenerate"]) for r in ok))}
+    return out
+
+
+def check_targets(summary: dict[str, Any]) -> dict[str, Any]:
+    """The targets of :data:`TARGETS` met or not, with the figures."""
+    out: dict[str, Any] = {}
+    env = summary.get("env", {}).get("marginal")
+    if env is not None:
+        t = TARGETS["env"]
+        c95 = {n: env["coverage"]["0.95"][n] for n in ENV_PARAMS}
+        m80 = float(np.mean([env["coverage"]["0.8"][n] for n in ENV_PARAMS]))
+        w95 = {n: env["width"]["0.95"][n] for n in ENV_PARAMS}
+        out["env"] = {
+            "coverage_95": {"figures": c95, "met": all(v >= t["coverage_95_min"]
+                                                       for v in c95.values())},
+            "coverage_80_mean": {"figure": m80, "met": t["coverage_80_mean"][0] <= m80
+                                 <= t["coverage_80_mean"][1]},
+            "width_95": {"figures": w95, "met": all(w95[n] <= t["width_95_max"][n]
+                                                    for n in ENV_PARAMS)}}
+    syn = summary.get("synthetic", {}).get("marginal")
+    if syn is not None:
+        t = TARGETS["synthetic"]
+        m95, m80 = syn["mean_coverage"]["0.95"], syn["mean_coverage"]["0.8"]
+        out["synthetic"] = {
+            "coverage_95_mean": {"figure": m95, "met": t["coverage_95_mean"][0] <= m95
+                                 <= t["coverage_95_mean"][1]},
+            "coverage_80_mean": {"figure": m80, "met": t["coverage_80_mean"][0] <= m80
+                                 <= t["coverage_80_mean"][1]}}
+    return out
+
+
+def _done(path: Path) -> dict[tuple[str, int], dict[str, Any]]:
+    """The runs an earlier call appended to ``path`` (a torn last line is ignored)."""
+    out = {}
+    if path.exists():
+        for line in path.read_text().splitlines():
+            try:
+                rec = json.loads(line)
+            except json.JSONDecodeError:
+                continue
+            out[(rec["study"], int(rec["seed"]))] = rec
+    return out
+
+
+def _run_all(jobs: list[tuple[Callable[[Any], dict[str, Any]], Any]], workers: int,
+             log: Path) -> Iterable[dict[str, Any]]:
+    """Run ``(function, argument)`` jobs on ``workers`` processes, appending each result to
+    ``log`` (one JSON line, flushed) as it ends."""
+    with open(log, "a") as fh:
+        def keep(rec: dict[str, Any]) -> dict[str, Any]:
+            fh.write(json.dumps(rec) + "\n")
+            fh.flush()
+            return rec
+
+        if workers <= 1:
+            for fn, arg in jobs:
+                yield keep(fn(arg))
+            return
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            futures = [pool.submit(fn, arg) for fn, arg in jobs]
+            for fut in futures:
+                yield keep(fut.result())
+
+
+def _parse(argv: list[str] | None) -> argparse.Namespace:
+    p = argparse.ArgumentParser(prog="python -m benchmarks.calibration",
+                                description=__doc__.split("\n\n")[0])
+    p.add_argument("--env-episodes", type=int, default=100)
+    p.add_argument("--env-seed", type=int, default=10_000)
+    p.add_argument("--experiments", type=int, default=20)
+    p.add_argument("--particles", type=int, default=128)
+    p.add_argument("--synthetic-seeds", type=int, default=50)
+    p.add_argument("--synthetic-first-seed", type=int, default=10_000)
+    p.add_argument("--observations", type=int, default=50)
+    p.add_argument("--synthetic-particles", type=int, default=1024)
+    p.add_argument("--levels", type=float, nargs="+", default=list(LEVELS))
+    p.add_argument("--workers", type=int, default=1)
+    p.add_argument("--json", type=Path, required=True)
+    p.add_argument("--plot", type=Path, default=None)
+    a = p.parse_args(argv)
+    if any(not 0.0 < x < 1.0 for x in a.levels) or not {0.8, 0.95} <= set(a.levels):
+        p.error("--levels must lie in (0, 1) and include 0.8 and 0.95 (the targets')")
+    for name in ("env_episodes", "synthetic_seeds"):
+        if getattr(a, name) < 0:
+            p.error(f"--{name.replace('_', '-')} must be >= 0")
+    if not a.json.parent.is_dir():
+        p.error(f"--json: the folder {a.json.parent} does not exist")
+    return a
+
+
+def main(argv: list[str] | None = None) -> dict[str, Any]:
+    """Run the studies; prints the tables and writes the JSON (and the plot)."""
+    a = _parse(argv)
+    levels = tuple(sorted(a.levels))
+    log = a.json.with_name(a.json.name + ".runs.jsonl")
+    done = _done(log)
+    jobs: list[tuple[Callable[[Any], dict[str, Any]], Any]] = []
+    for i in range(a.env_episodes):
+        if ("env", a.env_seed + i) not in done:
+            jobs.append((_env_run, (a.env_seed + i, a.experiments, a.particles, levels)))
+    for i in range(a.synthetic_seeds):
+        if ("synthetic", a.synthetic_first_seed + i) not in done:
+            jobs.append((_synthetic_run, (a.synthetic_first_seed + i, a.observations,
+                                          a.synthetic_particles, levels)))
+    runs = list(done.values())
+    bar = tqdm(total=len(jobs), desc="calibration", unit="run", file=sys.stderr)
+    for rec in _run_all(jobs, a.workers, log):
+        runs.append(rec)
+        bar.update()
+    bar.close()
+    env_seeds = set(range(a.env_seed, a.env_seed + a.env_episodes))
+    syn_seeds = set(range(a.synthetic_first_seed, a.synthetic_first_seed + a.synthetic_seeds))
+    studies = {"env": ([r for r in runs if r["study"] == "env" and r["seed"] in env_seeds],
+                       ENV_PARAMS),
+               "synthetic": ([r for r in runs if r["study"] == "synthetic"
+                              and r["seed"] in syn_seeds], HEADLINE)}
+    summary = {name: summarise(rs, names) for name, (rs, names) in studies.items() if rs}
+    payload = {"command": "python -m benchmarks.calibration " + " ".join(
+        sys.argv[1:] if argv is None else argv), "levels": list(levels), **summary,
+        "targets": check_targets(summary)}
+    atomic_write(a.json, json.dumps(payload, indent=1).encode())
+    if a.plot is not None and summary:
+        panels = {n: {k: summary[n][k]["coverage"] for k in KINDS} for n in summary
+                  if "marginal" in summary[n]}
+        calibration_plot(panels, {n: summary[n]["runs"] - summary[n]["failures"]
+                                  for n in panels},
+                         ENV_PARAMS, str(a.plot))
+    print(report(payload))
+    return payload
+
+
+def report(payload: dict[str, Any]) -> str:
+    """Markdown tables of the coverage and widths per study and kind."""
+    lines = []
+    for study in ("env", "synthetic"):
+        s = payload.get(study)
+        if not s or "marginal" not in s:
+            continue
+        names = ENV_PARAMS if study == "env" else HEADLINE
+        lines.append(f"\n### {study}: {s['runs'] - s['failures']} runs "
+                     f"({s['failures']} failed), health {s['health']}\n")
+        for kind in KINDS:
+            t = s[kind]
+            lines.append(f"{kind}: coverage (median width ratio)\n")
+            lines.append("| level | " + " | ".join(names) + " | mean |")
+            lines.append("|---" * (len(names) + 2) + "|")
+            for lv in t["coverage"]:
+                cells = [f"{t['coverage'][lv][n]:.2f} ({t['width'][lv][n]:.3f})" for n in names]
+                lines.append(f"| {lv} | " + " | ".join(cells)
+                             + f" | {t['mean_coverage'][lv]:.3f} |")
+            lines.append("\nbias at 0.95 (median (centre - truth) / width): " + ", ".join(
+                f"{n} {t['bias'][n]:+.2f}" for n in HEADLINE) + "\n")
+    lines.append(f"targets: {json.dumps(payload['targets'])}")
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    main()
