@@ -386,7 +386,10 @@ def test_synthetic_run_covers_truth_and_shrinks():
     lc = np.zeros(len(cand))
     for t, o in enumerate(f.history):
         lc += compute_evidence(o, cand, t, f.options["jitter"], f._length).log_lik_max
-    region = -2 * (lc - max(ll.max(), lc.max())) <= chi2.ppf(0.95, 1)
+    # l_max over the particles, the probe and the edge search's best point (the region
+    # about a lower maximum is larger than the true one)
+    top = max(ll.max(), lc.max(), f._profile.best_log_lik)
+    region = -2 * (lc - top) <= chi2.ppf(0.95, 1)
     assert region.sum() >= 50  # the probe does reach the region
     vals = to_physical(cand[region])
     arr = f.interval_array()
@@ -854,7 +857,7 @@ def test_what_if_comes_from_the_filters_own_interval_code():
     assert f.belief().edges and not f.what_if().edges
     assert f.what_if().interval_array().tobytes() == plain.interval_array().tobytes()
     assert f.what_if().interval_array(joint=True).tobytes() == \
-        f.interval_array(joint=True).tobytes()
+        plain.interval_array(joint=True).tobytes()
     gain = sum(compute_evidence(o, f.coordinates, 3 + t, f.options["jitter"], f._length,
                                 generators=hull_generators(o)).log_lik_max
                for t, o in enumerate(obs[3:]))

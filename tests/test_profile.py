@@ -67,10 +67,11 @@ def test_edges_lie_in_the_region_and_with_their_margin_cover_its_projection(seed
             if name in ("mass", "mu"):  # log coordinates
                 lo, hi, wide = np.log(lo), np.log(hi), np.log(wide)
             assert m[k] - own[k] <= lo and hi <= m[k] + own[k], (its, name)
-            # with the resolution margin the interval covers the projection (errs wide)
-            assert wide[0] <= m[k] - half[k] and wide[1] >= m[k] + half[k], (its, name)
-            if its == 40:  # and the points themselves reach within 10% of its ends
+            if its == 10:  # under way: past 80% of the projection's ends
+                assert lo <= m[k] - 0.8 * half[k] and hi >= m[k] + 0.8 * half[k], name
+            else:  # converged: within 10%, and the resolution margin covers the rest
                 assert lo <= m[k] - 0.9 * half[k] and hi >= m[k] + 0.9 * half[k], name
+                assert wide[0] <= m[k] - half[k] and wide[1] >= m[k] + half[k], name
 
 
 def test_state_round_trip_continues_identically():

@@ -17,16 +17,20 @@ particle got there, so they stay meaningful after resampling.
 Intervals: :meth:`BoundedParticleFilter.belief` is the current belief as a
 :class:`~poke_gym.belief.state.BeliefState`, whose ``interval_array`` is the one place
 intervals are computed (the rule's extent of its credal set, padded outward by ``pad_factor``
-times the rule's margin and clipped to the prior's support; default rule: the range of a
-likelihood region containing the Wilks region, padded by the larger of twice the local
-particle spacing at the region's edges and 0.5 population sd, 3 sd for the weakly identified
-inertia terms). The padding errs toward the larger set: the particles inside a region rarely
-reach its boundary. :meth:`BoundedParticleFilter.what_if` is the belief re-weighted by
-hypothetical observations, with intervals from the same code (what the planners predict with).
+times the rule's margin and clipped to the prior's support). The default rule's intervals are
+marginal (profile-likelihood) intervals: the projection of the region
+``2 (l* - l) <= chi2_1(level)`` onto each parameter, from the particles inside it and the edge
+points :class:`~poke_gym.belief.profile.ProfileSearch` finds in it (searched after each
+update at the ``profile_levels``, for the ``profile_parameters``), padded by the search's
+resolution; ``joint=True`` gives the projections of the joint credal set instead.
+:meth:`BoundedParticleFilter.what_if` is the belief re-weighted by hypothetical observations,
+with intervals from the same code (what the planners predict with; not searched).
 
 Degeneracy and recovery: after each update the filter is flagged ``degenerate`` if fewer than
-``min_unique`` (fraction) of the particles are distinct, the tempering hit ``max_stages``, or
-the moves accepted (almost) nothing. :meth:`BoundedParticleFilter.rejuvenate` then redraws
+``2 (11 + 1) = 24`` particles (half of them, for fewer than 48) are distinct, too few to span
+the 11-D cloud the moves and the edge search take their metric from (or fewer than the
+``min_unique`` fraction), the tempering hit ``max_stages``, or the moves accepted (almost)
+nothing. :meth:`BoundedParticleFilter.rejuvenate` then redraws
 every particle from the prior and tempers from the prior to the full posterior over the
 stored history (with moves scoring the whole history); with ``auto_recover=True`` (default)
 this happens automatically, at most once per update.

@@ -33,7 +33,7 @@ DEFAULT_OPTIONS: dict[str, float | int | bool] = {
     "auto_recover": True,  # rejuvenate automatically when degenerate
     "hull_resolution": 16,  # sides of the circumscribed friction polygons (>= 3)
     "profile_levels": (0.95,),  # levels whose marginal-interval edges are searched for
-    "profile_iterations": 2,  # edge-search iterations per update (0: particles only)
+    "profile_iterations": 3,  # edge-search iterations per update (0: particles only)
     "profile_batch": 6,  # edge-search proposals per edge and iteration (>= 1)
     "profile_parameters": ("mass", "com_x", "com_y", "com_z", "mu"),  # whose edges are searched
 }

@@ -33,7 +33,7 @@ from poke_gym.belief.evidence import (
 )
 from poke_gym.belief.hull_generators import HullGenerators
 from poke_gym.belief.observation import Observation
-from poke_gym.belief.particles import Prior, inertia_matrix
+from poke_gym.belief.particles import N_PARAMS, Prior, inertia_matrix
 from poke_gym.belief.rules.base import UpdateRule
 from poke_gym.belief.smc import (
     RandomWalkKernel,
@@ -279,7 +279,8 @@ class Maintenance:
     def _check_degeneracy(self) -> None:
         n_unique = np.unique(self._z, axis=0).shape[0]
         self._stats["unique"] = float(n_unique) / self._n
-        bad = n_unique < max(2.0, float(self.options["min_unique"]) * self._n)
+        least = min(2 * (N_PARAMS + 1), self._n // 2)  # enough to span the 11-D cloud
+        bad = n_unique < max(least, float(self.options["min_unique"]) * self._n)
         bad |= self._stats.get("cap_hit", 0.0) > 0
         rate = self._stats.get("acceptance", float("nan"))
         bad |= bool(np.isfinite(rate) and rate < float(self.options["min_acceptance"]))

@@ -48,7 +48,11 @@ below their threshold and were dropped early; their value is an upper bound)."""
 _GROW, _SHRINK = 1.5, 0.6
 _MAX_SCALE, _START_SCALE = 3.0, 0.5
 
-SHORTFALL: float = 0.1
+_GAIN_FACTOR = 3.0
+"""The gap a still-moving edge has left, in running means of its recent gains (a gain that
+halves per iteration leaves twice the last one; this allows for slower convergence)."""
+
+SHORTFALL: float = 0.05
 """The least margin of a searched edge, as a fraction of its distance from the highest-
 likelihood point: on Gaussian regions with correlated coordinates (``tests/test_profile.py``)
 the search stops 2-7% short of the projection's end after 10-40 iterations."""
@@ -65,6 +69,7 @@ class _Edges:
     z: Array | None
     scale: Array
     step: Array
+    gain: Array | None = None  # (q, 2) running mean of the last iterations' gains
 
 
 class ProfileSearch:
@@ -100,6 +105,7 @@ class ProfileSearch:
         self._climb_rng = np.random.default_rng([int(seed), 0])
         self._edges: dict[float, _Edges] = {}
         self._best: Array | None = None  # (11,) the highest-likelihood point found
+        self._best_l = float("-inf")  # its cumulative log-likelihood (the thresholds' l*)
 
     # ------------------------------------------------------------------ reading
     def edges(self, level: float) -> Array | None:
@@ -113,6 +119,12 @@ class ProfileSearch:
         phys = to_physical(e.z.reshape(-1, N_PARAMS)).reshape(sel.size, 2, N_PARAMS)
         out[sel] = np.stack([phys[i, :, j] for i, j in enumerate(sel)])
         return out
+
+    @property
+    def best_log_lik(self) -> float:
+        """The largest cumulative log-likelihood found (particles included) at the last
+        search: the ``l*`` of the searched regions (-inf before the first search)."""
+        return self._best_l
 
     def resolution(self, level: float) -> Array | None:
         """(p, 2) the last step's extent along each parameter per side (physical units; NaN
@@ -130,6 +142,7 @@ class ProfileSearch:
         out: dict[str, Array] = {}
         if self._best is not None:
             out["best"] = self._best.copy()
+            out["best_l"] = np.array(self._best_l)
         out["rng_climb"] = np.array(json.dumps(self._climb_rng.bit_generator.state))
         for i, lv in enumerate(self.levels):
             out[f"rng{i}"] = np.array(json.dumps(self._rngs[lv].bit_generator.state))
@@ -138,23 +151,28 @@ class ProfileSearch:
             if e is not None and e.z is not None:
                 out[f"z{i}"], out[f"scale{i}"], out[f"step{i}"] = e.z.copy(), e.scale.copy(), \
                     e.step.copy()
+                if e.gain is not None:
+                    out[f"gain{i}"] = e.gain.copy()
         return out
 
     def load_state_dict(self, state: dict[str, Array]) -> None:
         """Restore what :meth:`state_dict` returned."""
         self._best = np.array(state["best"], dtype=np.float64) if "best" in state else None
+        self._best_l = float(state["best_l"]) if "best" in state else float("-inf")
         self._edges = {}
         self._climb_rng.bit_generator.state = json.loads(str(state["rng_climb"]))
         for i, lv in enumerate(self.levels):
             self._rngs[lv].bit_generator.state = json.loads(str(state[f"rng{i}"]))
             if f"z{i}" in state:
+                gain = state.get(f"gain{i}")
                 self._edges[lv] = _Edges(z=np.array(state[f"z{i}"], dtype=np.float64),
                                          scale=np.array(state[f"scale{i}"], dtype=np.float64),
-                                         step=np.array(state[f"step{i}"], dtype=np.float64))
+                                         step=np.array(state[f"step{i}"], dtype=np.float64),
+                                         gain=None if gain is None else np.array(gain))
 
     def reset(self) -> None:
         """Forget every edge point (a new particle population)."""
-        self._edges, self._best = {}, None
+        self._edges, self._best, self._best_l = {}, None, float("-inf")
 
     # ------------------------------------------------------------------ search
     def advance(self, score: ScoreFn, z: Array, log_lik: Array, metric_floor: Array,
@@ -197,7 +215,7 @@ class ProfileSearch:
                 x, fx, s = prop[k], float(lp[k]), min(s * _GROW, _MAX_SCALE)
             else:
                 s *= _SHRINK
-        self._best = x
+        self._best, self._best_l = x, fx
         return x, fx
 
     def _search_level(self, lv: float, thr: float, score: ScoreFn, z: Array, log_lik: Array,
@@ -218,6 +236,8 @@ class ProfileSearch:
             kept = (ok & (lz >= thr)).reshape(q, 2)
             e.z = np.where(kept[:, :, None], e.z, start)
             e.scale = np.where(kept, e.scale, _START_SCALE)
+            if e.gain is not None:
+                e.gain = np.where(kept, e.gain, 0.0)
             # a region particle may reach further than a kept edge point
             e.z = _further(e.z, start, sel)
         sides = np.array([-1.0, 1.0])
@@ -241,12 +261,16 @@ class ProfileSearch:
             push = np.abs(rng.standard_normal((q, 2, n_noise, 1)))
             around = e.z[:, :, None, :] + sc * (0.3 * noise + push * sides[None, :, None, None]
                                                 * ridge[:, :, None, :])
-            prop = np.concatenate([on_line, around], axis=2)
+            tangent = _tangent_steps(score, e.z, a, ridge * sides[None, :, None], thr,
+                                     sc[..., 0, 0], rng)
+            prop = np.concatenate([on_line, around, tangent], axis=2)
             flat = prop.reshape(-1, p)
             lz, ok = score(flat, np.full(flat.shape[0], thr))
-            good = (ok & (lz >= thr)).reshape(q, 2, self.batch)
-            tp = to_physical(flat).reshape(q, 2, self.batch, p)
-            val = np.stack([tp[i, :, :, j] for i, j in enumerate(sel)])  # (q, 2, batch)
+            nb = prop.shape[2]
+            good = (ok & (lz >= thr)).reshape(q, 2, nb)
+            with np.errstate(over="ignore", invalid="ignore"):  # (far proposals: refused)
+                tp = to_physical(flat).reshape(q, 2, nb, p)
+            val = np.stack([tp[i, :, :, j] for i, j in enumerate(sel)])  # (q, 2, nb)
             gain = np.where(good, (val - cur[:, :, None]) * sides[None, :, None], -np.inf)
             k = np.argmax(gain, axis=2)
             g = np.take_along_axis(gain, k[:, :, None], axis=2)[:, :, 0]
@@ -254,10 +278,57 @@ class ProfileSearch:
             newz = np.take_along_axis(prop, k[:, :, None, None], axis=2)[:, :, 0, :]
             e.z = np.where(moved[:, :, None], newz, e.z)
             span = np.max(np.abs(val - cur[:, :, None]), axis=2)
-            e.step = np.where(moved, g, span)
+            gain = np.where(moved, g, 0.0)
+            e.gain = gain if e.gain is None else 0.5 * (e.gain + gain)
+            # still moving: the gap left is of the order of a few recent gains
+            e.step = np.maximum(np.where(moved, 0.0, span), _GAIN_FACTOR * e.gain)
             e.scale = np.where(moved, np.minimum(e.scale * _GROW, _MAX_SCALE), e.scale * _SHRINK)
         e.step = np.maximum(e.step, SHORTFALL * np.abs(_values(e.z, sel) - theta_best[:, None]))
         self._edges[lv] = e
+
+
+_FD_STEP = 0.05
+"""Forward-difference step of :func:`_tangent_steps`, in units of the metric."""
+
+
+def _tangent_steps(score: ScoreFn, z: Array, a: Array, up: Array, thr: float,
+                   scale: Array, rng: np.random.Generator, dims: int = 4) -> Array:
+    """(q, 2, 3, 11) steps from the edge points ``z`` (q, 2, 11) that follow the region's
+    boundary. In the metric ``a a^T`` (whitened coordinates) and within a ``dims``-dimensional
+    subspace spanned by the direction ``up`` (q, 2, 11; along which the parameter grows) and
+    random directions: ``up`` made orthogonal to the log-likelihood's gradient there (forward
+    differences along the subspace's axes, exact scores), at three lengths (``scale`` (q, 2)
+    times 0.5, 1, 2), moved back along the gradient by the point's slack above ``thr`` (the
+    first-order step onto the boundary). The subspace keeps the cost at ``dims`` scores per
+    edge point (the full gradient would need 11)."""
+    q, p = z.shape[0], N_PARAMS
+    w_up = np.linalg.solve(a, up.reshape(-1, p).T).T  # (2q, 11) whitened
+    basis = np.empty((2 * q, dims, p))
+    basis[:, 0] = w_up / np.maximum(np.linalg.norm(w_up, axis=1, keepdims=True), 1e-300)
+    extra = rng.standard_normal((2 * q, dims - 1, p))
+    for k in range(1, dims):  # Gram-Schmidt against the earlier axes
+        v = extra[:, k - 1] - np.einsum("nd,ndi->ni", np.einsum("ndi,ni->nd", basis[:, :k],
+                                                                extra[:, k - 1]), basis[:, :k])
+        basis[:, k] = v / np.maximum(np.linalg.norm(v, axis=1, keepdims=True), 1e-300)
+    pts = z.reshape(-1, p)
+    probe = pts[:, None, :] + _FD_STEP * basis @ a.T  # (2q, dims, 11)
+    both = np.concatenate([pts, probe.reshape(-1, p)])
+    ll, _ = score(both, np.full(both.shape[0], -np.inf))
+    l0 = ll[:pts.shape[0]]
+    g = (ll[pts.shape[0]:].reshape(-1, dims) - l0[:, None]) / _FD_STEP  # along the axes
+    g = np.where(np.isfinite(g), g, 0.0)  # (outside the support: no information)
+    grad = np.einsum("nd,ndi->ni", g, basis)  # the gradient's part in the subspace
+    up_s = basis[:, 0] * np.einsum("ni,ni->n", w_up, basis[:, 0])[:, None]
+    gg = np.einsum("ni,ni->n", grad, grad)
+    tiny = gg <= 1e-24
+    u = up_s - np.where(tiny, 0.0, np.einsum("ni,ni->n", up_s, grad)
+                        / np.where(tiny, 1.0, gg))[:, None] * grad
+    u /= np.maximum(np.linalg.norm(u, axis=1, keepdims=True), 1e-300)
+    slack = np.maximum(l0 - thr, 0.0)
+    back = np.where(tiny, 0.0, -slack / np.where(tiny, 1.0, gg))[:, None] * grad
+    lengths = np.array([0.5, 1.0, 2.0])[None, :, None] * scale.reshape(-1)[:, None, None]
+    w = lengths * u[:, None, :] + back[:, None, :]
+    return (pts[:, None, :] + w @ a.T).reshape(q, 2, 3, p)
 
 
 def _grad_at(z: Array, j: int) -> Array:

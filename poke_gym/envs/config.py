@@ -19,11 +19,17 @@ from poke_gym.belief.filter_options import check_filter_options
 from poke_gym.envs.experiment import ExperimentConfig
 from poke_gym.sim import FAMILIES, SensorNoise
 
-ENV_FILTER_OPTIONS: dict[str, Any] = {"hull_resolution": 12}
+ENV_FILTER_OPTIONS: dict[str, Any] = {"hull_resolution": 12, "profile_iterations": 0}
 """The env's defaults over the filter's: 12-sided friction polygons (excess factor 3.5%
-instead of 16's 2.0%, both supersets of the exact hull). Measured on 60 episodes: the same
-coverage and no measurable width cost; a step at 1024 particles ~5% cheaper (the cone
-kernel ~12%); docs/env.md, "Coverage, current")."""
+instead of 16's 2.0%, both supersets of the exact hull; no measurable width cost on 60
+episodes, a step at 1024 particles ~5% cheaper); no edge search per observation: the env
+searches its marginal intervals' edges once per experiment instead
+(:data:`PROFILE_ITERATIONS_PER_STEP`)."""
+
+PROFILE_ITERATIONS_PER_STEP: int = 1
+"""Edge-search iterations (:meth:`BoundedParticleFilter.search_profile`) after each
+experiment's observations are folded in: the edge points persist and improve from one
+experiment to the next; their resolution margin covers what is not converged yet."""
 
 RENDER_MODES: tuple[str, ...] = ("rgb_array",)
 """The render modes the env offers."""
@@ -183,7 +189,7 @@ class EnvConfig:
         0.95, check=level, doc="level of the reported intervals (marginal; the reward's too)")
     filter_options: dict[str, Any] = setting(
         check=filter_options, factory=lambda: dict(ENV_FILTER_OPTIONS),
-        doc="filter options (and `rule`), over the env's")
+        doc="the filter's options")
     experiment: ExperimentConfig = setting(
         check=experiment_config, factory=ExperimentConfig,
         doc="settings of the sensor-to-belief glue")

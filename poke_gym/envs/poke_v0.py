@@ -11,7 +11,7 @@ from numpy.typing import NDArray
 
 from poke_gym import PARAMETER_NAMES
 from poke_gym.belief.filter import BoundedParticleFilter
-from poke_gym.envs.config import RENDER_MODES, EnvConfig
+from poke_gym.envs.config import PROFILE_ITERATIONS_PER_STEP, RENDER_MODES, EnvConfig
 from poke_gym.envs.experiment import (
     add_view,
     make_prior,
@@ -124,7 +124,7 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
     | `width_tolerance` | `0.05` | terminated when every width ratio is below |
     | `geometry_weight` | `1.0` | weight of the geometry reward term |
     | `credal_level` | `0.95` | level of the reported intervals (marginal; the reward's too) |
-    | `filter_options` | `{'hull_resolution': 12}` | filter options (and `rule`), over the env's |
+    | `filter_options` | `{'hull_resolution': 12, 'profile_iterations': 0}` | the filter's options |
     | `experiment` | `ExperimentConfig()` | settings of the sensor-to-belief glue |
     | `render_mode` | `None` | `"rgb_array"` or None |
 
@@ -209,6 +209,8 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
         obs_list = [] if est is None else est.observations
         for o in obs_list:
             self.filter.update(o)
+        if obs_list:
+            self.filter.search_profile(PROFILE_ITERATIONS_PER_STEP)
         update_geometry(self.geometry, result, cfg.noise, glue)
         rest = resting_pose(result, glue.rest_samples)
         if rest is not None:
