@@ -57,11 +57,12 @@ TARGETS: dict[str, Any] = {
 mass, mu, com_x, com_y and com_z)."""
 
 
-def _env_run(args: tuple[int, int, int, tuple[float, ...]]) -> dict[str, Any]:
+def _env_run(args: tuple[int, int, int, tuple[float, ...], dict, dict]) -> dict[str, Any]:
     from benchmarks.env_coverage import run_episode
 
-    seed, experiments, particles, levels = args
-    rec = run_episode(seed, experiments, particles, levels=levels)
+    seed, experiments, particles, levels, glue, options = args
+    rec = run_episode(seed, experiments, particles, glue=glue, levels=levels,
+                      filter_options=options)
     return {"study": "env", "seed": seed, **{k: rec[k] for k in (
         "truth", "support", "intervals", "health", "steps", "n_observations", "degenerate",
         "unstable", "seconds")}}
@@ -174,6 +175,10 @@ def _parse(argv: list[str] | None) -> argparse.Namespace:
     p.add_argument("--observations", type=int, default=50)
     p.add_argument("--synthetic-particles", type=int, default=1024)
     p.add_argument("--levels", type=float, nargs="+", default=list(LEVELS))
+    p.add_argument("--glue", nargs="*", default=[], metavar="KEY=VALUE",
+                   help="ExperimentConfig fields for the env (floats), e.g. accel_floor=0.03")
+    p.add_argument("--filter", nargs="*", default=[], metavar="KEY=VALUE",
+                   help="filter options for the env (numbers), e.g. hull_resolution=32")
     p.add_argument("--workers", type=int, default=1)
     p.add_argument("--json", type=Path, required=True)
     p.add_argument("--plot", type=Path, default=None)
@@ -183,6 +188,12 @@ def _parse(argv: list[str] | None) -> argparse.Namespace:
     for name in ("env_episodes", "synthetic_seeds"):
         if getattr(a, name) < 0:
             p.error(f"--{name.replace('_', '-')} must be >= 0")
+    try:
+        a.glue = {k: float(v) for k, v in (x.split("=", 1) for x in a.glue)}
+        a.filter = {k: int(v) if v.isdigit() else float(v)
+                    for k, v in (x.split("=", 1) for x in a.filter)}
+    except ValueError:
+        p.error("--glue and --filter take KEY=NUMBER pairs")
     if not a.json.parent.is_dir():
         p.error(f"--json: the folder {a.json.parent} does not exist")
     return a
@@ -197,7 +208,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     jobs: list[tuple[Callable[[Any], dict[str, Any]], Any]] = []
     for i in range(a.env_episodes):
         if ("env", a.env_seed + i) not in done:
-            jobs.append((_env_run, (a.env_seed + i, a.experiments, a.particles, levels)))
+            jobs.append((_env_run, (a.env_seed + i, a.experiments, a.particles, levels,
+                                    a.glue, a.filter)))
     for i in range(a.synthetic_seeds):
         if ("synthetic", a.synthetic_first_seed + i) not in done:
             jobs.append((_synthetic_run, (a.synthetic_first_seed + i, a.observations,

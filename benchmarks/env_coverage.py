@@ -38,10 +38,12 @@ WIDTH_MAX = 0.40
 
 def run_episode(seed: int, experiments: int, particles: int,
                 glue: dict[str, Any] | None = None,
-                levels: tuple[float, ...] | None = None) -> dict[str, Any]:
+                levels: tuple[float, ...] | None = None,
+                filter_options: dict[str, Any] | None = None) -> dict[str, Any]:
     """One episode of random experiments; returns truth, final intervals, widths, flags.
 
-    ``glue`` overrides fields of :class:`poke_gym.envs.experiment.ExperimentConfig`. With
+    ``glue`` overrides fields of :class:`poke_gym.envs.experiment.ExperimentConfig`,
+    ``filter_options`` the env's ``filter_options``. With
     ``levels`` the env searches its marginal intervals' edges at each of them too, and the
     record holds the final marginal and joint intervals at every level
     (:func:`benchmarks.coverage.interval_record`), the prior's support and the filter's
@@ -54,7 +56,9 @@ def run_episode(seed: int, experiments: int, particles: int,
     from poke_gym import PARAMETER_NAMES
     from poke_gym.envs.experiment import ExperimentConfig
 
-    options = {} if levels is None else {"profile_levels": tuple(levels)}
+    options = dict(filter_options or {})
+    if levels is not None:
+        options["profile_levels"] = tuple(levels)
     env = gymnasium.make("UnknownObjectPoke-v0", n_particles=particles, budget=experiments,
                          experiment=ExperimentConfig(**(glue or {})), filter_options=options)
     _, info = env.reset(seed=seed)

@@ -12,6 +12,7 @@ import pytest
 
 import poke_gym  # noqa: F401  (registers the env)
 from poke_gym import PARAMETER_NAMES
+from poke_gym.envs.config import ENV_FILTER_OPTIONS
 from poke_gym.envs.experiment import ExperimentConfig
 from poke_gym.envs.poke_v0 import UnknownObjectPokeEnv
 from poke_gym.estimation import EstimationSettings
@@ -219,7 +220,7 @@ def test_settings_are_one_frozen_normalised_record():
     assert isinstance(cfg, EnvConfig) and type(cfg.n_particles) is int and cfg.budget == 3
     assert cfg.mass_range == (1.0, 2.0) and isinstance(cfg.noise, SensorNoise)
     np.testing.assert_array_equal(cfg.noise.tip_force, [0.1, 0.1, 0.1])
-    assert cfg.filter_options == {"hull_resolution": 12, "jitter": 0.5}
+    assert cfg.filter_options == {**ENV_FILTER_OPTIONS, "jitter": 0.5}
     assert isinstance(cfg.experiment, ExperimentConfig)
     with pytest.raises(dataclasses.FrozenInstanceError):
         cfg.budget = 5  # type: ignore[misc]

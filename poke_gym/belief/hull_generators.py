@@ -90,7 +90,7 @@ def _min_speed(obs: Observation) -> float:
 def hull_generators(
     obs: Observation,
     *,
-    twist_sigmas: float = TWIST_SIGMAS,
+    twist_sigmas: float | None = None,
     direction_tolerance: float = TWIST_DIRECTION_TOLERANCE,
     resolution: int = DEFAULT_RESOLUTION,
 ) -> HullGenerators:
@@ -108,12 +108,14 @@ def hull_generators(
     gets the whole friction disk (it may be at rest or move in any direction) and the faster
     ones are widened by ``direction_tolerance`` (``friction_generators`` with
     ``direction_tolerance`` and ``zero_speed_atol``). With a zero ``twist_cov`` the measured
-    twist is taken as exact.
+    twist is taken as exact. Every sliding direction is widened by at least the
+    observation's ``friction_tolerance`` (model error of the direction).
 
     Parameters
     ----------
     obs : the observation.
-    twist_sigmas : error radius of the twist, standard deviations (>= 0).
+    twist_sigmas : error radius of the twist, standard deviations (>= 0; default the
+        observation's ``twist_sigmas``).
     direction_tolerance : friction-direction widening under twist noise, rad, in (0, pi/2).
     resolution : sides of the circumscribed friction polygon (``friction_generators``): the
         hull is a superset of the exact one at any resolution, its excess factor is
@@ -127,6 +129,7 @@ def hull_generators(
     if not 0.0 < float(direction_tolerance) < 0.5 * np.pi:
         raise ValueError("hull_generators: direction_tolerance must be in (0, pi/2) rad, got "
                          f"{direction_tolerance!r}")
+    twist_sigmas = obs.twist_sigmas if twist_sigmas is None else float(twist_sigmas)
     if not (np.isfinite(twist_sigmas) and twist_sigmas >= 0.0):
         raise ValueError(f"hull_generators: twist_sigmas must be finite and >= 0, got "
                          f"{twist_sigmas!r}")
@@ -142,6 +145,9 @@ def hull_generators(
             else:
                 extra = {"direction_tolerance": float(direction_tolerance),
                          "zero_speed_atol": max(err / np.sin(direction_tolerance), 1e-6)}
+        least = obs.friction_tolerance
+        if least > extra.get("direction_tolerance", 0.0):
+            extra["direction_tolerance"] = least
         phi = friction_generators(obs.footprint, obs.velocity, obs.omega,
                                   reference=obs.position, resolution=resolution, **extra)
     return HullGenerators(features=np.asarray(phi, dtype=np.float64))

@@ -69,6 +69,12 @@ class Observation:
         exactly, which can exclude the truth when the twist is noisy (points near the
         instantaneous centre of rotation).
     force_model_cov : (3, 3) model-error covariance of ``force``, N^2 (default 0).
+    twist_sigmas : the radius, in standard deviations of ``twist_cov``, of the twist error
+        the hull's friction directions are widened for (default 5;
+        ``poke_gym.belief.hull_generators.hull_generators``).
+    friction_tolerance : rad, the least widening of the sliding friction directions (default
+        0): model error of the direction itself, e.g. the motion's direction varying within
+        the fit window the force is averaged over.
     kinematics_model_cov : (6, 6) model-error covariance of (acceleration, alpha) (default 0).
         Model errors (a conservative floor for a biased estimate, friction that varies between
         pushes) are not random noise of known size: the likelihood profiles them out as a
@@ -96,6 +102,8 @@ class Observation:
     twist_cov: NDArray[np.float64] = field(default_factory=lambda: np.zeros((6, 6)))
     force_model_cov: NDArray[np.float64] = field(default_factory=lambda: np.zeros((3, 3)))
     kinematics_model_cov: NDArray[np.float64] = field(default_factory=lambda: np.zeros((6, 6)))
+    twist_sigmas: float = 5.0
+    friction_tolerance: float = 0.0
 
     def __post_init__(self) -> None:
         put = object.__setattr__
@@ -123,6 +131,14 @@ class Observation:
             raise ValueError(f"Observation.motion: {self.motion!r} is not one of {MOTION_CASES}")
         if not np.isfinite(self.time):
             raise ValueError("Observation.time: not finite")
+        if not (np.isfinite(self.twist_sigmas) and self.twist_sigmas >= 0.0):
+            raise ValueError(f"Observation.twist_sigmas: must be finite and >= 0, got "
+                             f"{self.twist_sigmas!r}")
+        if not 0.0 <= float(self.friction_tolerance) < 0.5 * np.pi:
+            raise ValueError(f"Observation.friction_tolerance: must be in [0, pi/2) rad, got "
+                             f"{self.friction_tolerance!r}")
+        put(self, "twist_sigmas", float(self.twist_sigmas))
+        put(self, "friction_tolerance", float(self.friction_tolerance))
 
 
 def has_model_error(obs: Observation) -> bool:

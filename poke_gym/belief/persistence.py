@@ -70,6 +70,8 @@ def save_filter(filt: BoundedParticleFilter, path: str | PathLike[str]) -> None:
         "n_history": len(filt._history),
         "motions": [o.motion for o in filt._history],
         "times": [float(o.time).hex() for o in filt._history],
+        "widening": [[float(o.twist_sigmas).hex(), float(o.friction_tolerance).hex()]
+                     for o in filt._history],
     }
     arrays["meta"] = np.array(json.dumps(meta))
     for key, val in filt._rule.state_dict().items():
@@ -130,7 +132,9 @@ def load_filter(cls: type[BoundedParticleFilter], path: str | PathLike[str],
     f._active = np.asarray(arrays["active"], dtype=np.int16)
     f._lp_cache = None
     f._history = [Observation(**{name: arrays[f"obs{t}__{name}"] for name in ARRAY_FIELDS},
-                              motion=meta["motions"][t], time=float.fromhex(meta["times"][t]))
+                              motion=meta["motions"][t], time=float.fromhex(meta["times"][t]),
+                              twist_sigmas=float.fromhex(meta["widening"][t][0]),
+                              friction_tolerance=float.fromhex(meta["widening"][t][1]))
                   for t in range(n_hist)]
     res = int(f.options["hull_resolution"])
     f._gens = [hull_generators(o, resolution=res) for o in f._history]

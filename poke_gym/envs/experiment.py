@@ -58,6 +58,11 @@ class ExperimentConfig:
         particle's distance (the linear one as ``m^2 accel_floor^2`` for its own mass) but not
         its normaliser; the angular one enters moving instants only (see
         ``model_error_split``).
+    twist_sigmas : radius, in standard deviations of the twist fit, of the twist error the
+        hull's friction directions are widened for (``Observation.twist_sigmas``).
+    friction_tolerance : rad, the least widening of the sliding friction directions at moving
+        instants (``Observation.friction_tolerance``: the motion's direction varies within the
+        fit window the force is averaged over; 0 off).
     motions : motion cases turned into observations; ``"pivoting"`` is left out by default
         (measured: its instants excluded the true parameters in simulated topples, see
         docs/env.md). Leaving data out is sound (the belief stays wider).
@@ -99,6 +104,8 @@ class ExperimentConfig:
     accel_floor: float = 0.1
     alpha_floor: float = 1.0
     force_floor: float = 0.1
+    twist_sigmas: float = 5.0
+    friction_tolerance: float = 0.0
     sigma_margin: float = 4.0
     extent: float = 0.3
     pixel_pad: float = 1.5
@@ -567,7 +574,8 @@ def model_error_split(obs: Observation, cfg: ExperimentConfig) -> Observation:
     kin_model = cov + np.diag([cfg.accel_floor ** 2] * 3 + [cfg.alpha_floor ** 2] * 3)
     kin_model = 0.5 * (kin_model + kin_model.T)
     return replace(obs, kinematics_cov=np.zeros((6, 6)), force_model_cov=force_model,
-                   kinematics_model_cov=kin_model)
+                   kinematics_model_cov=kin_model, twist_sigmas=cfg.twist_sigmas,
+                   friction_tolerance=cfg.friction_tolerance)
 
 
 def update_geometry(geom: GeometryBounds, result: BehaviourResult, noise: SensorNoise,
