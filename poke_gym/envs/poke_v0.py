@@ -138,6 +138,11 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
       - ``object_mjcf`` also takes a ``<mujoco>`` document (mesh assets, inline or OBJ/STL
         files) or a path to an MJCF file;
       - the settings are ``env.config`` (an ``EnvConfig``), not one attribute each;
+      - ``info["intervals"]``, the reward and the observation use marginal
+        (profile-likelihood) intervals at ``credal_level`` (new, default 0.95), with searched
+        edges; the joint credal set's projections are ``info["joint_intervals"]``;
+        ``info["observations"]`` holds the last experiment's observations; an experiment in
+        which the object tumbles too fast for the fit window gives no observation (it raised);
       - initial version.
     """
 
@@ -186,6 +191,7 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
         self._outcome = Outcome(max_observations=glue.estimation.max_instants)
         self._width = self.filter.total_width(cfg.credal_level)
         self._gap = self._geometry_gap()
+        self._last_obs: tuple = ()
         info = self._info({"width": 0.0, "geometry": 0.0}, unstable=False)
         return self._obs(), info
 
@@ -201,6 +207,7 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
         except (SimulationUnstable, ValueError) as exc:
             # MuJoCo warned / went non-finite, or the world could not run the experiment
             # (e.g. the object left the camera's view): end the episode, keep the belief.
+            self._last_obs = ()
             info = self._info({"width": 0.0, "geometry": 0.0}, unstable=True)
             info["simulation_warning"] = f"{type(exc).__name__}: {exc}"
             return self._obs(), 0.0, False, True, info
@@ -222,6 +229,7 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
             except ValueError:  # the view contradicts the bounds (kept as they were)
                 self._view_conflicts += 1
         self._outcome = self._outcome_of(result, obs_list, a)
+        self._last_obs = tuple(obs_list)
         width, gap = self.filter.total_width(cfg.credal_level), self._geometry_gap()
         terms = {"width": float(self._width - width),
                  "geometry": float(cfg.geometry_weight * (self._gap - gap))}
@@ -289,6 +297,7 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
             "diagnostics": diag,
             "simulation_unstable": bool(unstable),
             "n_observations": int(diag["n_observations"]),
+            "observations": self._last_obs,
             "experiments": self._steps,
         }
 
