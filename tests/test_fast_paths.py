@@ -287,3 +287,16 @@ def test_behaviour_loops_command_the_targets_of_one_at_a_time_loops(seed, contac
     _push(got, ray, steps, 1e-5)
     assert len(got.targets) == len(want.targets) > n_move + 300
     assert np.array(got.targets).tobytes() == np.array(want.targets).tobytes()
+
+
+def test_observation_equality_is_field_by_field() -> None:
+    """Two observations built from the same numbers are equal (arrays compared element-wise,
+    as gymnasium's determinism check compares the env's info); one changed bit is not."""
+    a = _observation(np.random.default_rng(3))
+    b = _observation(np.random.default_rng(3))
+    assert a == b and not (a != b)
+    force = a.force.copy()
+    force[0] = np.nextafter(force[0], np.inf)
+    c = Observation(**{**{f: getattr(a, f) for f in a.__dataclass_fields__}, "force": force})
+    assert a != c
+    assert a != "not an observation"

@@ -6,7 +6,7 @@ is reduced to this record. Everything is in the world frame (z up, table at z = 
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 
 import numpy as np
 from numpy.typing import NDArray
@@ -104,6 +104,15 @@ class Observation:
     kinematics_model_cov: NDArray[np.float64] = field(default_factory=lambda: np.zeros((6, 6)))
     twist_sigmas: float = 5.0
     friction_tolerance: float = 0.0
+
+    def __eq__(self, other: object) -> bool:
+        """Equal when every field is equal (arrays element-wise, bit for bit)."""
+        if not isinstance(other, Observation):
+            return NotImplemented
+        return all(np.array_equal(getattr(self, f.name), getattr(other, f.name))
+                   for f in fields(self))
+
+    __hash__ = None  # type: ignore[assignment]  # mutable array fields
 
     def __post_init__(self) -> None:
         put = object.__setattr__
