@@ -132,7 +132,7 @@ def _rot_x(a: float) -> np.ndarray:
 
 
 def test_tilted_and_near_pivot_instants_are_dropped_brute_force():
-    from poke_gym.envs.experiment import _untilted
+    from poke_gym.envs.instant_guards import untilted
 
     rng = np.random.default_rng(5)
     yaw = rng.uniform(-np.pi, np.pi, 40)
@@ -145,7 +145,7 @@ def test_tilted_and_near_pivot_instants_are_dropped_brute_force():
     limit = 0.02
     bad = [tilt[j] > limit or labels[j] == "pivoting" for j in range(40)]  # yaw is not a tilt
     for guard in (0, 3, 50):  # 50: a guard longer than the record
-        keep = _untilted(rot, labels, limit, guard)
+        keep = untilted(rot, labels, limit, guard)
         expect = [not any(bad[max(i - guard, 0): i + guard + 1]) for i in range(40)]
         assert keep.tolist() == expect
     assert not keep[17] and any(bad)
@@ -234,26 +234,26 @@ def test_steady_drops_moving_instants_at_a_start_or_stop_only():
     """Hand-made label streams: moving instants within ``guard`` samples of a resting
     instant, or of a refusal run that touches one, are dropped; refusals between two moving
     cases (translating <-> rotating) and at the stream's start are no start or stop."""
-    from poke_gym.envs.experiment import _steady
+    from poke_gym.envs.instant_guards import steady
 
     s, t, r, n = "stationary", "translating", "rotating", None
     labels = [s, s, n, n, t, t, t, t, t, n, r, r, r, r, n, n, s]
-    keep = _steady(labels, 2)
+    keep = steady(labels, 2)
     # the refusal runs at 2-3 and 14-15 touch rest: moving instants at 4-5 and 12-13 go;
     # the refusal at 9 sits between translating and rotating: 7, 8, 10, 11 stay
     expected = [True] * 17
     for i in (4, 5, 12, 13):
         expected[i] = False
     assert keep.tolist() == expected
-    assert _steady(labels, 0).all()
-    assert _steady([n, n, t, t, t], 1).all()  # refusals at the start touch no rest
-    assert _steady([t, t, s], 1).tolist() == [True, False, True]
+    assert steady(labels, 0).all()
+    assert steady([n, n, t, t, t], 1).all()  # refusals at the start touch no rest
+    assert steady([t, t, s], 1).tolist() == [True, False, True]
 
 
 def test_clear_of_drops_moving_instants_near_a_contact_change_only():
     """Brute force over small streams: a moving instant is kept exactly when every sample
     within ``guard`` of it is touching; resting and refused instants are always kept."""
-    from poke_gym.envs.experiment import _clear_of
+    from poke_gym.envs.instant_guards import clear_of
 
     cases = ("stationary", "translating", "rotating", None)
     rng = np.random.default_rng(5)
@@ -262,12 +262,12 @@ def test_clear_of_drops_moving_instants_near_a_contact_change_only():
         labels = [cases[i] for i in rng.integers(0, 4, n)]
         touching = rng.random(n) < 0.7
         for guard in (0, 1, 3):
-            keep = _clear_of(labels, ~touching, guard)
+            keep = clear_of(labels, ~touching, guard)
             for i, lab in enumerate(labels):
                 window = touching[max(i - guard, 0):i + guard + 1]
                 moving = lab in ("translating", "rotating")
                 assert keep[i] == (not moving or guard == 0 or bool(window.all()))
-    assert _clear_of(["translating"] * 3, np.zeros(3, dtype=bool), 5).all()
+    assert clear_of(["translating"] * 3, np.zeros(3, dtype=bool), 5).all()
 
 
 def test_unrocked_sees_tilt_changes_not_turns():
@@ -276,7 +276,7 @@ def test_unrocked_sees_tilt_changes_not_turns():
     any fixed marker mounting R0; resting instants are kept."""
     from scipy.spatial.transform import Rotation
 
-    from poke_gym.envs.experiment import _unrocked
+    from poke_gym.envs.instant_guards import unrocked
 
     rng = np.random.default_rng(11)
     n, h, tol = 40, 3, 0.01
@@ -287,7 +287,7 @@ def test_unrocked_sees_tilt_changes_not_turns():
         rot = (Rotation.from_euler("z", yaw[:, None]) * Rotation.from_euler("x", tilt[:, None])
                * r0).as_matrix()
         labels = ["rotating" if k % 3 else "stationary" for k in range(n)]
-        keep = _unrocked(rot, labels, h, tol)
+        keep = unrocked(rot, labels, h, tol)
         for i in range(n):
             w = tilt[max(i - h, 0):i + h + 1]
             expected = labels[i] == "stationary" or bool(np.abs(w - tilt[i]).max() <= tol)
@@ -298,7 +298,7 @@ def test_command_changes_marks_the_blocks_of_phase_changes_only():
     """A commanded profile with known phases (rest, constant speed, a 2 m/s^2 ramp, a stop):
     with a 1 m/s^2 threshold the blocks of the three changes are marked, with 100 m/s^2 only
     the stop (0.6 m/s to 0 in one 2 ms step); a constant-speed push marks nothing."""
-    from poke_gym.envs.experiment import command_changes
+    from poke_gym.envs.instant_guards import command_changes
 
     dt, b = 0.002, 5
     speed = np.concatenate([np.zeros(100), np.full(150, 0.05),

@@ -13,15 +13,28 @@ particles and the edge points is an inner approximation of the profile interval 
 grows with the search; the remaining gap is bounded by the search's resolution
 (:attr:`ProfileSearch.resolution`), which the likelihood rule adds as a margin.
 
-The search, per edge and iteration: ``batch`` proposals from the current edge point, a
-Gaussian step in the metric of the region's particle cloud plus a one-sided step along the
-direction in which ``theta_j`` grows fastest in that metric (the ridge of the region), scored
-with the filter's exact early rejection against the region's threshold; the proposal inside
-``R`` with the largest ``theta_j`` replaces the edge point if it improves it (the step scale
-then grows by 1.5, else shrinks by 0.6). Edge points persist between updates: after a new
-observation each is scored again and kept only while it still lies in ``R`` (else the region
-particle with the extreme ``theta_j`` restarts it). One more chain climbs ``l`` itself, so
-that the threshold uses the largest log-likelihood found (particles included).
+The search, per edge and iteration, scores ``batch`` proposals of three kinds with the
+filter's exact early rejection against the region's threshold (the metric is that of the
+region's particle cloud):
+
+- *line*: points on the ridge ``best + t u_j`` from the highest-likelihood point, ``u_j`` the
+  metric's steepest direction for ``theta_j`` (for a Gaussian region the projection's end lies
+  on it), at line parameters around the current edge's;
+- *noise*: a Gaussian step from the edge point plus a one-sided step along the direction in
+  which ``theta_j`` grows fastest there;
+- *tangent*: steps from the edge point along the region's boundary (the growth direction made
+  orthogonal to the log-likelihood's gradient, estimated by forward differences on a 4-D
+  subspace, then moved back inside by the point's slack above the threshold).
+
+The proposal inside ``R`` with the largest ``theta_j`` replaces the edge point if it improves
+it (the step scale then grows by 1.5, else shrinks by 0.6). The search's resolution at each
+edge (:meth:`ProfileSearch.resolution`, added by the likelihood rule as a margin) is the
+largest of the last proposals' span when the edge stalled, :data:`_GAIN_FACTOR` times the
+running mean of its recent gains while it still moves, and :data:`SHORTFALL` times its
+distance from the best point. Edge points persist between updates: after a new observation
+each is scored again and kept only while it still lies in ``R`` (else the region particle with
+the extreme ``theta_j`` restarts it). One more chain climbs ``l`` itself, so that the
+threshold uses the largest log-likelihood found (particles included).
 """
 
 from __future__ import annotations
@@ -62,9 +75,7 @@ the search stops 2-7% short of the projection's end after 10-40 iterations."""
 class _Edges:
     """The search state at one level, for the q searched parameters: ``z`` (q, 2, 11) edge
     points (None before the first search), ``scale`` (q, 2) step scales, ``step`` (q, 2) the
-    search's resolution at each edge: the larger of the last step's extent along the
-    parameter and :data:`SHORTFALL` times the edge's distance from the best point (physical
-    units)."""
+    search's resolution at each edge (physical units; the module docstring gives its rule)."""
 
     z: Array | None
     scale: Array
@@ -127,8 +138,8 @@ class ProfileSearch:
         return self._best_l
 
     def resolution(self, level: float) -> Array | None:
-        """(p, 2) the last step's extent along each parameter per side (physical units; NaN
-        for a parameter not searched): the search's resolution at its edge, or None."""
+        """(p, 2) the search's resolution at each edge (physical units; NaN for a parameter
+        not searched; see the module docstring), or None before the first search."""
         e = self._edges.get(float(level))
         if e is None or e.z is None:
             return None

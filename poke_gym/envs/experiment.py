@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 
 from poke_gym.belief.observation import Observation
 from poke_gym.belief.particles import Prior
+from poke_gym.envs.instant_guards import clear_of, command_changes, steady, unrocked, untilted
 from poke_gym.estimation import (
     EstimationSettings,
     ExperimentEstimate,
@@ -81,9 +82,9 @@ class ExperimentConfig:
     transition_guard : a moving instant is also dropped when a resting instant, or a run
         of refused instants touching one, lies within this many (block-averaged) samples of
         it: the object starts or stops inside the fit window, and the fit smooths that
-        acceleration step (see ``_steady``). Keep it at least ``estimation.half_window`` (the
+        acceleration step (see ``steady``). Keep it at least ``estimation.half_window`` (the
         fit's half-width, 10 by default). 0 keeps them. The same guard drops a moving instant
-        with a sample out of tip contact within it (``_clear_of``: a slide's end, where
+        with a sample out of tip contact within it (``clear_of``: a slide's end, where
         the object slides on alone; those instants excluded the truth by 2 delta-l up to 69).
     command_jump : a moving instant is also dropped when the tip's commanded acceleration
         changes by more than this (m/s^2, between two simulation steps) within
@@ -92,7 +93,7 @@ class ExperimentConfig:
     rock_max : a moving instant is dropped when the object's tilt at some sample of its fit
         window differs from its tilt at the instant by more than this (rad, plus
         ``sigma_margin`` times the noise of a difference of two averaged tracker rotations;
-        ``_unrocked``: rocking or stick-slip the fit smooths away).
+        ``unrocked``: rocking or stick-slip the fit smooths away).
     free_space : also cut the outer bound with the tip's free space (sound, ~1-2 s a call).
     workspace : (lo, hi) box around the marker known to contain the object, marker frame, m.
     """
@@ -335,10 +336,10 @@ def result_observations(result: BehaviourResult, geom: GeometryBounds, noise: Se
     The streams are block-averaged over ``cfg.block`` samples (noise variances divided by
     the block size) and go through the steps of
     :func:`poke_gym.estimation.experiment_observations` (kinematics, labels, then the env's
-    refusals as its ``label_filter``: the tilt drop of :func:`_untilted`, and for moving
-    instants the start/stop drop of :func:`_steady`, the tip-contact and commanded-phase
-    drops of :func:`_clear_of` with :func:`command_changes`, the rocking drop of
-    :func:`_unrocked`; instant selection, records); the table footprint at each
+    refusals as its ``label_filter``: the tilt drop of :func:`untilted`, and for moving
+    instants the start/stop drop of :func:`steady`, the tip-contact and commanded-phase
+    drops of :func:`clear_of` with :func:`command_changes`, the rocking drop of
+    :func:`unrocked`; instant selection, records); the table footprint at each
     instant is the outer geometry bound placed with the measured pose, enclosed in an octagon
     dilated by the pose error.
 
@@ -376,9 +377,9 @@ def result_observations(result: BehaviourResult, geom: GeometryBounds, noise: Se
                               float(result.times[1] - result.times[0]), cfg.command_jump)
 
     def refuse(raw: list[str | None]) -> list[str | None]:
-        keep = (_untilted(rot, raw, tilt, cfg.guard) & _steady(raw, cfg.transition_guard)
-                & _clear_of(raw, ~touching | changes, cfg.transition_guard)
-                & _unrocked(rot, raw, s.half_window, rock))
+        keep = (untilted(rot, raw, tilt, cfg.guard) & steady(raw, cfg.transition_guard)
+                & clear_of(raw, ~touching | changes, cfg.transition_guard)
+                & unrocked(rot, raw, s.half_window, rock))
         return [lab if lab in cfg.motions and ok else None
                 for lab, ok in zip(raw, keep, strict=True)]
 
@@ -390,157 +391,6 @@ def result_observations(result: BehaviourResult, geom: GeometryBounds, noise: Se
     except TooFastError:  # a tumble: too fast for the fit window, no observation (sound)
         return None
     return replace(est, observations=[model_error_split(o, cfg) for o in est.observations])
-
-
-def _untilted(rot: NDArray[np.float64], labels: list[str | None], tilt: float,
-              guard: int) -> NDArray[np.bool_]:
-    """(T,) True where an instant is flat and no tilted or pivoting instant is near it.
-
-    Parameters
-    ----------
-    rot : (T, 3, 3) measured world-from-marker rotations.
-    labels : T motion labels.
-    tilt : largest angle, rad, between an instant's body z axis (world) and the first one's.
-    guard : half-width, samples, of the neighbourhood that must be free of bad instants.
-    """
-    z = rot[:, :, 2]
-    cos = np.clip(z @ z[0], -1.0, 1.0)
-    bad = (np.arccos(cos) > tilt) | np.array([lab == "pivoting" for lab in labels], dtype=bool)
-    return ~_near(bad, guard)
-
-
-def _near(mask: NDArray[np.bool_], guard: int) -> NDArray[np.bool_]:
-    """(T,) True where ``mask`` is True within ``guard`` samples (``mask`` itself at 0)."""
-    mask = np.asarray(mask, dtype=bool)
-    if guard <= 0 or not np.any(mask):
-        return mask.copy()
-    c = np.concatenate([[0], np.cumsum(mask)])
-    k = np.arange(len(mask))
-    return c[np.minimum(k + guard + 1, len(mask))] - c[np.maximum(k - guard, 0)] > 0
-
-
-def _moving(labels: list[str | None]) -> NDArray[np.bool_]:
-    """(T,) True at translating and rotating instants."""
-    return np.array([lab in ("translating", "rotating") for lab in labels], dtype=bool)
-
-
-def _unrocked(rot: NDArray[np.float64], labels: list[str | None], half_window: int,
-              tol: float) -> NDArray[np.bool_]:
-    """(T,) False for a moving instant whose fit window holds a tilt change above ``tol``.
-
-    The world's vertical seen in the body frame (``rot[:, 2, :]``, unchanged by a turn about
-    the vertical) is compared between the instant and every sample of its fit window. A
-    rocking object (stick-slip at the force limit, an edge lifting and landing) moves its
-    contact points back and forth faster than the fit resolves: the smoothed twist then
-    says "sliding" while the friction at the table does not follow it (measured: a heavy
-    box at the 15 N limit rocked by 1.6 degrees within one window; that instant excluded
-    the true mass and mu by 2 delta-l = 61).
-
-    Parameters
-    ----------
-    rot : (T, 3, 3) measured world-from-marker rotations.
-    labels : T motion labels (None: refused).
-    half_window : the fit's half-width, samples.
-    tol : largest tilt change, rad.
-    """
-    n = len(labels)
-    moving = _moving(labels)
-    if half_window <= 0 or not np.any(moving):
-        return np.ones(n, dtype=bool)
-    up = rot[:, 2, :]
-    keep = np.ones(n, dtype=bool)
-    for i in np.flatnonzero(moving):
-        lo, hi = max(i - half_window, 0), min(i + half_window + 1, n)
-        cos = np.clip(up[lo:hi] @ up[i], -1.0, 1.0)
-        keep[i] = float(np.arccos(cos.min())) <= tol
-    return keep
-
-
-def _steady(labels: list[str | None], guard: int) -> NDArray[np.bool_]:
-    """(T,) False for a moving instant with a start or stop of the motion within ``guard``
-    samples: a resting instant, or a refused one in a run of refusals that touches a resting
-    instant (the speed passing through the labeller's undecided band). The fit window
-    smooths that acceleration step (measured: a slide's last instant underestimated a
-    2.7 m/s^2 deceleration and excluded the true mass by 2 delta-l = 39, docs/env.md). True
-    elsewhere (refusals between translating and rotating instants are no start or stop).
-
-    Parameters
-    ----------
-    labels : T motion labels (None: refused).
-    guard : half-width, samples (0: keep every instant).
-    """
-    n = len(labels)
-    moving = _moving(labels)
-    if guard <= 0 or not np.any(moving):
-        return np.ones(n, dtype=bool)
-    rest = np.array([lab == "stationary" for lab in labels], dtype=bool)
-    i = 0
-    while i < n:  # refusal runs next to rest are part of the start / stop
-        if labels[i] is None:
-            j = i
-            while j < n and labels[j] is None:
-                j += 1
-            if (i > 0 and rest[i - 1]) or (j < n and rest[j]):
-                rest[i:j] = True
-            i = j
-        else:
-            i += 1
-    return ~(moving & _near(rest, guard))
-
-
-def command_changes(controls: NDArray[np.float64], n_blocks: int, block: int, dt: float,
-                    jump: float) -> NDArray[np.bool_]:
-    """(n_blocks,) True for a block in which the tip's commanded acceleration jumps.
-
-    The robot knows its own commands: the second difference of the commanded tip position
-    over ``dt^2`` is the commanded acceleration, and a change of it by more than ``jump``
-    (m/s^2) between consecutive steps marks a phase change. At the default 100 m/s^2 that
-    is a jump of the commanded speed by more than 0.2 m/s in one 2 ms step: the target
-    stopping at the end of an accelerating push, some leash corrections at the force limit;
-    not the start of the 2 m/s^2 ramp, which the matched force averages consistently.
-    Moving instants with such a change
-    inside their fit window are dropped (the end of an accelerating push: the tip
-    decelerates, the object slides on against it with a force the fit window blurs; one
-    such instant excluded the true mass and mu by 2 delta-l = 56).
-
-    Parameters
-    ----------
-    controls : (T, 3) commanded tip positions, one per simulation step, m.
-    n_blocks : blocks of the averaged streams.
-    block : samples per block.
-    dt : simulation step, s.
-    jump : smallest change of the commanded acceleration that counts, m/s^2.
-    """
-    c = np.asarray(controls, dtype=np.float64)
-    out = np.zeros(n_blocks, dtype=bool)
-    if len(c) < 4:
-        return out
-    acc = np.diff(c, n=2, axis=0) / dt ** 2  # acc[k]: the command's acceleration at step k + 1
-    step = np.flatnonzero(np.linalg.norm(np.diff(acc, axis=0), axis=1) > jump) + 2
-    blocks = step // max(int(block), 1)
-    out[blocks[blocks < n_blocks]] = True
-    return out
-
-
-def _clear_of(labels: list[str | None], bad: NDArray[np.bool_], guard: int
-              ) -> NDArray[np.bool_]:
-    """(T,) False for a moving instant with a ``bad`` sample within ``guard`` samples.
-
-    The env's ``bad`` samples: those out of tip contact (a push's end, where the object
-    slides on alone: the instant's single contact point and the sliding hull's twist do not
-    hold across it; measured before the matched force, such instants excluded the truth by 2
-    delta-l up to 69), and the blocks of a jump of the commanded tip speed
-    (:func:`command_changes`).
-
-    Parameters
-    ----------
-    labels : T motion labels (None: refused).
-    bad : (T,) the samples to keep clear of.
-    guard : half-width, samples (0: keep every instant).
-    """
-    if guard <= 0:
-        return np.ones(len(labels), dtype=bool)
-    return ~(_moving(labels) & _near(bad, guard))
 
 
 def model_error_split(obs: Observation, cfg: ExperimentConfig) -> Observation:
