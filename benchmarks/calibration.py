@@ -4,7 +4,8 @@ Usage::
 
     python -m benchmarks.calibration --env-episodes 100 --env-seed 10000 --experiments 20 \\
         --particles 128 --synthetic-seeds 50 --observations 50 --synthetic-particles 1024 \\
-        --json runs/calibration.json --plot runs/calibration.png [--workers 2]
+        --json runs/calibration.json --plot runs/calibration.png \\
+        [--out runs/calibration_runs] [--backend local|ray] [--workers 2] [--address ADDR]
 
 For the env: ``UnknownObjectPoke-v0`` on random objects (``reset(seed=env_seed + i)``) with
 ``--experiments`` uniformly random behaviours (``benchmarks.env_coverage.run_episode``), the
@@ -14,9 +15,11 @@ Per study and level, for the marginal and the joint intervals: the fraction of r
 truth lies inside (coverage), the median width over the prior's, and at the level of the
 targets the bias of the interval's centre (the median of (centre - truth) / width). The plot
 draws nominal against actual coverage with the band a calibrated interval falls in over that
-many runs (binomial, 95%). Every completed run is appended to ``OUT.runs.jsonl`` as it ends; a
-rerun with the same arguments takes those runs and does only the rest. ``--env-episodes 0`` or
-``--synthetic-seeds 0`` leaves a study out.
+many runs (binomial, 95%). The runs go through :mod:`training.runner` (local processes or one
+Ray task per run, a progress bar); each finished run is stored in ``--out`` (default
+``JSON`` with ``.runs`` for its suffix), and a rerun with the same arguments takes the stored
+runs and does only the rest. ``--env-episodes 0`` or ``--synthetic-seeds 0`` leaves a study
+out.
 
 Tuning discipline: constants are chosen on env seeds 0-999 and synthetic seeds 0-999; the
 reported figures come from seeds 10,000 and up (``--env-seed 10000 --synthetic-first-seed
@@ -28,13 +31,11 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-from collections.abc import Callable, Iterable
-from concurrent.futures import ProcessPoolExecutor
+from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from tqdm import tqdm
 
 from benchmarks.coverage import (
     KINDS,
@@ -45,6 +46,7 @@ from benchmarks.coverage import (
     width_table,
 )
 from poke_gym.atomic import atomic_write
+from training.runner import Backend, add_backend_arguments, run_episodes
 
 ENV_PARAMS: tuple[str, ...] = ("mass", "mu", "com_x", "com_y")
 HEADLINE: tuple[str, ...] = ("mass", "mu", "com_x", "com_y", "com_z")
@@ -57,28 +59,56 @@ TARGETS: dict[str, Any] = {
 mass, mu, com_x, com_y and com_z)."""
 
 
-def _env_run(args: tuple[int, int, int, tuple[float, ...], dict, dict]) -> dict[str, Any]:
+@dataclass(frozen=True)
+class CalibrationRun:
+    """One run of a study (a :mod:`training.runner` spec): ``study`` "env" (an env episode of
+    ``size`` experiments with ``particles`` particles) or "synthetic" (``size`` synthetic
+    observations); ``glue`` and ``options`` (env only) as sorted (key, value) pairs."""
+
+    study: str
+    seed: int
+    size: int
+    particles: int
+    levels: tuple[float, ...]
+    glue: tuple[tuple[str, float], ...] = ()
+    options: tuple[tuple[str, float], ...] = ()
+
+    @property
+    def name(self) -> str:
+        return f"{self.study}-s{self.seed}"
+
+    def key(self) -> dict[str, Any]:
+        return {**asdict(self), "levels": list(self.levels), "glue": dict(self.glue),
+                "options": dict(self.options)}
+
+
+def calibration_run(spec: CalibrationRun) -> list[dict[str, Any]]:
+    """The runner's episode function: one run's record as a one-row list."""
+    if spec.study == "env":
+        return [_env_run(spec)]
+    return [_synthetic_run(spec)]
+
+
+def _env_run(spec: CalibrationRun) -> dict[str, Any]:
     from benchmarks.env_coverage import run_episode
 
-    seed, experiments, particles, levels, glue, options = args
-    rec = run_episode(seed, experiments, particles, glue=glue, levels=levels,
-                      filter_options=options)
-    return {"study": "env", "seed": seed, **{k: rec[k] for k in (
+    rec = run_episode(spec.seed, spec.size, spec.particles, glue=dict(spec.glue),
+                      levels=spec.levels, filter_options=dict(spec.options))
+    return {"study": "env", "seed": spec.seed, **{k: rec[k] for k in (
         "truth", "support", "intervals", "health", "steps", "n_observations", "degenerate",
         "unstable", "seconds")}}
 
 
-def _synthetic_run(args: tuple[int, int, int, tuple[float, ...]]) -> dict[str, Any]:
+def _synthetic_run(spec: CalibrationRun) -> dict[str, Any]:
     from benchmarks.filter_study import Job, run_job
 
-    seed, observations, particles, levels = args
-    rec = run_job(Job(seed, "likelihood", observations, particles, levels=levels))
+    rec = run_job(Job(spec.seed, "likelihood", spec.size, spec.particles, levels=spec.levels))
     if rec["error"] is not None:
-        return {"study": "synthetic", "seed": seed, "error": rec["error"]}
+        return {"study": "synthetic", "seed": spec.seed, "error": rec["error"]}
     d = rec["diagnostics"]
-    return {"study": "synthetic", "seed": seed, "truth": rec["truth"], "support": rec["support"],
-            "intervals": rec["intervals_by_level"], "error": None,
-            "health": {"ess": d["ess"] / particles, "unique": d.get("unique", float("nan"))},
+    return {"study": "synthetic", "seed": spec.seed, "truth": rec["truth"],
+            "support": rec["support"], "intervals": rec["intervals_by_level"], "error": None,
+            "health": {"ess": d["ess"] / spec.particles, "unique": d["unique"]},
             "degenerate": bool(d["degenerate"]), "seconds": rec["seconds"]}
 
 
@@ -130,39 +160,6 @@ def check_targets(summary: dict[str, Any]) -> dict[str, Any]:
     return out
 
 
-def _done(path: Path) -> dict[tuple[str, int], dict[str, Any]]:
-    """The runs an earlier call appended to ``path`` (a torn last line is ignored)."""
-    out = {}
-    if path.exists():
-        for line in path.read_text().splitlines():
-            try:
-                rec = json.loads(line)
-            except json.JSONDecodeError:
-                continue
-            out[(rec["study"], int(rec["seed"]))] = rec
-    return out
-
-
-def _run_all(jobs: list[tuple[Callable[[Any], dict[str, Any]], Any]], workers: int,
-             log: Path) -> Iterable[dict[str, Any]]:
-    """Run ``(function, argument)`` jobs on ``workers`` processes, appending each result to
-    ``log`` (one JSON line, flushed) as it ends."""
-    with open(log, "a") as fh:
-        def keep(rec: dict[str, Any]) -> dict[str, Any]:
-            fh.write(json.dumps(rec) + "\n")
-            fh.flush()
-            return rec
-
-        if workers <= 1:
-            for fn, arg in jobs:
-                yield keep(fn(arg))
-            return
-        with ProcessPoolExecutor(max_workers=workers) as pool:
-            futures = [pool.submit(fn, arg) for fn, arg in jobs]
-            for fut in futures:
-                yield keep(fut.result())
-
-
 def _parse(argv: list[str] | None) -> argparse.Namespace:
     p = argparse.ArgumentParser(prog="python -m benchmarks.calibration",
                                 description=__doc__.split("\n\n")[0])
@@ -179,8 +176,11 @@ def _parse(argv: list[str] | None) -> argparse.Namespace:
                    help="ExperimentConfig fields for the env (floats), e.g. accel_floor=0.03")
     p.add_argument("--filter", nargs="*", default=[], metavar="KEY=VALUE",
                    help="filter options for the env (numbers), e.g. hull_resolution=32")
-    p.add_argument("--workers", type=int, default=1)
+    add_backend_arguments(p)
     p.add_argument("--json", type=Path, required=True)
+    p.add_argument("--out", type=Path, default=None,
+                   help="run store (default: JSON with the suffix .runs); a rerun resumes")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--plot", type=Path, default=None)
     a = p.parse_args(argv)
     if any(not 0.0 < x < 1.0 for x in a.levels) or not {0.8, 0.95} <= set(a.levels):
@@ -203,23 +203,15 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     """Run the studies; prints the tables and writes the JSON (and the plot)."""
     a = _parse(argv)
     levels = tuple(sorted(a.levels))
-    log = a.json.with_name(a.json.name + ".runs.jsonl")
-    done = _done(log)
-    jobs: list[tuple[Callable[[Any], dict[str, Any]], Any]] = []
-    for i in range(a.env_episodes):
-        if ("env", a.env_seed + i) not in done:
-            jobs.append((_env_run, (a.env_seed + i, a.experiments, a.particles, levels,
-                                    a.glue, a.filter)))
-    for i in range(a.synthetic_seeds):
-        if ("synthetic", a.synthetic_first_seed + i) not in done:
-            jobs.append((_synthetic_run, (a.synthetic_first_seed + i, a.observations,
-                                          a.synthetic_particles, levels)))
-    runs = list(done.values())
-    bar = tqdm(total=len(jobs), desc="calibration", unit="run", file=sys.stderr)
-    for rec in _run_all(jobs, a.workers, log):
-        runs.append(rec)
-        bar.update()
-    bar.close()
+    glue, options = tuple(sorted(a.glue.items())), tuple(sorted(a.filter.items()))
+    specs = [CalibrationRun("env", a.env_seed + i, a.experiments, a.particles, levels, glue,
+                            options) for i in range(a.env_episodes)]
+    specs += [CalibrationRun("synthetic", a.synthetic_first_seed + i, a.observations,
+                             a.synthetic_particles, levels) for i in range(a.synthetic_seeds)]
+    store = a.out if a.out is not None else a.json.with_suffix(".runs")
+    runs = [rows[0] for rows in run_episodes(calibration_run, specs, store,
+                                             Backend.from_args(a), progress=not a.no_progress,
+                                             desc="calibration")]
     env_seeds = set(range(a.env_seed, a.env_seed + a.env_episodes))
     syn_seeds = set(range(a.synthetic_first_seed, a.synthetic_first_seed + a.synthetic_seeds))
     studies = {"env": ([r for r in runs if r["study"] == "env" and r["seed"] in env_seeds],
