@@ -36,6 +36,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from scipy.stats import chi2
 
 from benchmarks.coverage import (
     KINDS,
@@ -48,6 +49,9 @@ from benchmarks.coverage import (
 from poke_gym.atomic import atomic_write
 from training.runner import Backend, add_backend_arguments, run_episodes
 
+FLAT: float = 1e-3
+"""``lr_truth`` at most this: the truth lies on the likelihood's flat top (the set of
+parameters whose support wrench hulls hold every observation's wrench up to the noise)."""
 ENV_PARAMS: tuple[str, ...] = ("mass", "mu", "com_x", "com_y")
 HEADLINE: tuple[str, ...] = ("mass", "mu", "com_x", "com_y", "com_z")
 TARGETS: dict[str, Any] = {
@@ -96,7 +100,7 @@ def _env_run(spec: CalibrationRun) -> dict[str, Any]:
                       levels=spec.levels, filter_options=dict(spec.options))
     return {"study": "env", "seed": spec.seed, **{k: rec[k] for k in (
         "truth", "support", "intervals", "health", "steps", "n_observations", "degenerate",
-        "unstable", "seconds")}}
+        "unstable", "seconds", "lr_truth")}}
 
 
 def _synthetic_run(spec: CalibrationRun) -> dict[str, Any]:
@@ -125,6 +129,12 @@ def summarise(runs: list[dict[str, Any]], names: tuple[str, ...], level: str = "
         cov = out[kind]["coverage"]
         out[kind]["mean_coverage"] = {lv: float(np.mean([cov[lv][n] for n in names]))
                                       for lv in cov}
+    lr = np.array([r["lr_truth"] for r in ok if "lr_truth" in r])
+    if lr.size:  # a marginal interval holds the truth whenever 2 (l* - l(truth)) <= chi2_1
+        out["lr_truth"] = {"median": float(np.median(lr)), "p90": float(np.percentile(lr, 90)),
+                           "flat": float(np.mean(lr <= FLAT)),
+                           "below_chi2_1": {lv: float(np.mean(lr <= chi2.ppf(float(lv), 1)))
+                                            for lv in out[KINDS[0]]["coverage"]}}
     health = [r["health"] for r in ok]
     out["health"] = {"ess_median": float(np.median([h["ess"] for h in health])),
                      "unique_median": float(np.median([h["unique"] for h in health])),
@@ -254,6 +264,12 @@ def report(payload: dict[str, Any]) -> str:
                              + f" | {t['mean_coverage'][lv]:.3f} |")
             lines.append("\nbias at 0.95 (median (centre - truth) / width): " + ", ".join(
                 f"{n} {t['bias'][n]:+.2f}" for n in HEADLINE) + "\n")
+        if "lr_truth" in s:
+            lr = s["lr_truth"]
+            lines.append(f"truth's 2 (l* - l): median {lr['median']:.3f}, p90 {lr['p90']:.2f}, "
+                         f"on the flat top (<= {FLAT:g}) in {lr['flat']:.2f} of runs; "
+                         "at most chi2_1(level) in " + ", ".join(
+                             f"{v:.2f} ({lv})" for lv, v in lr["below_chi2_1"].items()) + "\n")
     lines.append(f"targets: {json.dumps(payload['targets'])}")
     return "\n".join(lines)
 

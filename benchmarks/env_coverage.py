@@ -46,8 +46,10 @@ def run_episode(seed: int, experiments: int, particles: int,
     ``filter_options`` the env's ``filter_options``. With
     ``levels`` the env searches its marginal intervals' edges at each of them too, and the
     record holds the final marginal and joint intervals at every level
-    (:func:`benchmarks.coverage.interval_record`), the prior's support and the filter's
-    health (ESS and distinct particles over the particle count).
+    (:func:`benchmarks.coverage.interval_record`), the prior's support, the filter's
+    health (ESS and distinct particles over the particle count) and ``lr_truth``, the
+    likelihood-ratio statistic of the truth ``2 (l* - l(truth))`` (``l*`` the largest
+    log-likelihood found).
     """
     import gymnasium
 
@@ -86,7 +88,9 @@ def run_episode(seed: int, experiments: int, particles: int,
                             for i, k in enumerate(PARAMETER_NAMES)},
                    intervals=interval_record(filt, levels),
                    health={"ess": float(filt.ess) / particles,
-                           "unique": float(filt.diagnostics().get("unique", np.nan))})
+                           "unique": float(filt.diagnostics().get("unique", np.nan))},
+                   lr_truth=float(2.0 * (filt.max_log_lik - filt.log_lik_at(
+                       np.array([truth[k] for k in PARAMETER_NAMES]))[0])))
     env.close()
     return out
 

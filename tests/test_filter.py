@@ -411,6 +411,28 @@ def test_maintained_log_likelihoods_equal_a_fresh_history_pass():
     np.testing.assert_allclose(f.log_lik, fresh, rtol=1e-12, atol=1e-9)
 
 
+def test_log_lik_at_scores_points_as_a_fresh_history_pass():
+    """log_lik_at(theta) is the history's summed evidence at theta (the per-observation
+    evidence written out), -inf outside the prior; max_log_lik bounds the particles'; a bad
+    shape is named."""
+    _, obs, f = _run(43, 64, 4)
+    for o in obs:
+        f.update(o)
+    theta = f.particles[:5].copy()
+    theta[1, 0] += 0.01  # a point that is no particle
+    fresh = np.zeros(5)
+    z = from_physical(theta)
+    for t, o in enumerate(f.history):
+        fresh += compute_evidence(o, z, t, f.options["jitter"], f._length).log_lik_max
+    np.testing.assert_allclose(f.log_lik_at(theta), fresh, rtol=1e-12, atol=1e-9)
+    outside = theta[:1].copy()
+    outside[0, 0] = 1e3  # a mass beyond the prior
+    assert f.log_lik_at(outside)[0] == -np.inf
+    assert f.max_log_lik >= f.log_lik.max()
+    with pytest.raises(ValueError, match="log_lik_at"):
+        f.log_lik_at(np.zeros((2, 3)))
+
+
 def test_early_rejection_is_exact():
     _, obs, f = _run(42, 64, 4)
     for o in obs:

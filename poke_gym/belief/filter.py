@@ -54,7 +54,7 @@ from poke_gym.belief.filter_options import DEFAULT_OPTIONS, check_options
 from poke_gym.belief.hull_generators import HullGenerators, hull_generators
 from poke_gym.belief.maintenance import Maintenance
 from poke_gym.belief.observation import Observation, check_observation
-from poke_gym.belief.particles import N_PARAMS, Prior, to_physical
+from poke_gym.belief.particles import N_PARAMS, Prior, from_physical, to_physical
 from poke_gym.belief.profile import ProfileSearch
 from poke_gym.belief.rules import UpdateRule, make_rule
 from poke_gym.belief.smc import RandomWalkKernel, effective_sample_size
@@ -320,6 +320,25 @@ class BoundedParticleFilter(Maintenance):
             out[rows] = np.where(ok, per.sum(axis=1), -np.inf)
             alive[rows] = ok
         return out, alive
+
+    def log_lik_at(self, theta: NDArray[np.float64]) -> NDArray[np.float64]:
+        """(k,) cumulative profile log-likelihood over the stored history of parameter points
+        ``theta`` (k, 11) (physical, ``PARAMETER_NAMES`` order); -inf outside the prior's
+        support. With :attr:`max_log_lik`, ``2 (max_log_lik - log_lik_at(theta))`` is the
+        likelihood-ratio statistic of ``theta`` (e.g. at the truth, in studies). ValueError
+        for a bad shape or a physically inconsistent point (``from_physical``'s message)."""
+        th = np.atleast_2d(np.asarray(theta, dtype=np.float64))
+        if th.ndim != 2 or th.shape[1] != N_PARAMS or not np.all(np.isfinite(th)):
+            raise ValueError(f"log_lik_at: theta must be finite with shape (k, {N_PARAMS}), "
+                             f"got {np.shape(theta)}")
+        return self._profile_score(from_physical(th), np.full(th.shape[0], -np.inf))[0]
+
+    @property
+    def max_log_lik(self) -> float:
+        """The largest cumulative log-likelihood found: the particles' and the edge search's
+        climb (the threshold the marginal intervals are cut from)."""
+        best = float(np.max(self._loglik)) if self._loglik.size else 0.0
+        return max(best, self._profile.best_log_lik)
 
     def search_profile(self, iterations: int) -> None:
         """Run ``iterations`` more edge-search iterations now (for studies that want the
