@@ -899,3 +899,16 @@ def test_what_if_comes_from_the_filters_own_interval_code():
     assert before[2] == after[2] and np.array_equal(before[3], after[3])
     with pytest.raises(ValueError, match="scored"):
         f.what_if(scored=np.array([3, 1]))
+
+
+def test_intervals_are_nested_across_searched_levels():
+    """With edges searched at several levels, each level's interval (marginal and joint)
+    holds every lower level's: the regions are nested, so must be their intervals."""
+    levels = (0.5, 0.8, 0.9, 0.95, 0.99)
+    _, obs, f = _run(44, 64, 5, profile_levels=levels, profile_iterations=2)
+    for o in obs:
+        f.update(o)
+    for joint in (False, True):
+        arrays = [f.interval_array(lv, joint) for lv in levels]
+        for inner, outer in zip(arrays, arrays[1:]):
+            assert np.all(outer[:, 0] <= inner[:, 0]) and np.all(outer[:, 1] >= inner[:, 1])

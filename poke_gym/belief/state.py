@@ -207,7 +207,9 @@ class BeliefState:
         padded by :meth:`margin` and clipped to the support. ``joint`` False: each column's
         marginal (profile) interval at ``level``; True: the projection of the joint credal
         set at ``level`` (the rule's ``extent``), never narrower than the marginal interval.
-        Computed once per level and kind; every call returns a new array.
+        Intervals are nested: at ``level`` they hold those at every lower level whose edges
+        were searched (``edges``). Computed once per level and kind; every call returns a new
+        array.
 
         Raises
         ------
@@ -226,6 +228,10 @@ class BeliefState:
             if key[1]:  # the joint set's projection holds the marginal interval
                 marginal = self.interval_array(key[0], False)
                 lo, hi = np.minimum(lo, marginal[:, 0]), np.maximum(hi, marginal[:, 1])
+            for lower in [lv for lv in self.edges if lv < key[0]]:
+                # a lower level's region lies inside this one: so do its searched edges
+                inner = self.interval_array(lower, key[1])
+                lo, hi = np.minimum(lo, inner[:, 0]), np.maximum(hi, inner[:, 1])
             self._cache[key] = np.stack([lo, hi], axis=1)
         return self._cache[key].copy()
 
