@@ -20,9 +20,11 @@ from poke_gym.estimation import (
     estimate_kinematics,
     experiment_observations,
     instant_scores,
+    label_motion,
     motion_labels,
     select_instants,
 )
+from poke_gym.estimation.kinematics import Kinematics
 from poke_gym.estimation.rotations import so3_exp, so3_log
 
 
@@ -423,3 +425,70 @@ def test_bad_inputs_raise():
     kin = estimate_kinematics(t, pos, rot, 1e-3, 1e-3, half_window=3)
     with pytest.raises(ValueError, match="margin"):
         motion_labels(kin, margin=float("nan"))
+
+
+def _table(v: np.ndarray, w: np.ndarray, speed: float, spin: float, band: float):
+    """Oracle: the module docstring's decision table for one noise-free instant, transcribed
+    with scalar comparisons (zero below threshold / band, non-zero above threshold * band)."""
+    lo_w, hi_w, lo_v, hi_v = spin / band, spin * band, speed / band, speed * band
+    w_h = float(np.hypot(w[0], w[1]))
+    if w_h > hi_w:
+        return "pivoting"
+    if w_h >= lo_w or abs(v[2]) >= lo_v:
+        return None
+    speed_v = float(np.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2))
+    if abs(w[2]) > hi_w:
+        return "rotating"
+    if abs(w[2]) < lo_w and speed_v > hi_v:
+        return "translating"
+    if abs(w[2]) < lo_w and speed_v < lo_v:
+        return "stationary"
+    return None
+
+
+@pytest.mark.parametrize("band", [1.0, 1.25, 2.0])
+def test_noise_free_labels_with_a_band_brute_force(band):
+    rng = np.random.default_rng(5)
+    n = 400
+    v = rng.normal(size=(n, 3)) * rng.choice([1e-3, 5e-3, 3e-2], size=(n, 1))
+    w = rng.normal(size=(n, 3)) * rng.choice([1e-2, 5e-2, 3e-1], size=(n, 1))
+    v[: n // 4, 2] = 0.0
+    w[: n // 2, :2] = 0.0
+    got = label_motion(v, w, 5e-3, 5e-2, band=band)
+    assert got == [_table(v[i], w[i], 5e-3, 5e-2, band) for i in range(n)]
+    assert {"rotating", "translating", "stationary", "pivoting", None} <= set(got)
+    if band == 1.0:  # estimated kinematics with zero covariance: the same labels
+        kin = Kinematics(times=np.arange(n, dtype=float), position=np.zeros((n, 3)),
+                         rotation=np.tile(np.eye(3), (n, 1, 1)), velocity=v, omega=w,
+                         acceleration=np.zeros((n, 3)), alpha=np.zeros((n, 3)),
+                         cov=np.zeros((n, 12, 12)), window=np.zeros((n, 2), dtype=np.int64),
+                         interior=np.ones(n, dtype=bool))
+        assert motion_labels(kin, 5e-3, 5e-2, 3.0) == got
+
+
+def test_label_band_refuses_only_near_the_thresholds():
+    z = np.zeros((1, 3))
+
+    def one(v, w):
+        return label_motion(np.atleast_2d(v), np.atleast_2d(w), 5e-3, 5e-2, band=1.25)[0]
+
+    assert one([0.05, 0, 0], [0, 0, 0.07]) == "rotating"
+    assert one([0.05, 0, 0], [0, 0, 0.055]) is None
+    assert one([0.05, 0, 0], [0, 0, 0.035]) == "translating"
+    assert one([0.003, 0, 0], z) == "stationary"
+    assert one([0.0045, 0, 0], z) is None
+    assert one(z, [0.07, 0, 0]) == "pivoting"
+    assert one([0.0, 0, 0.01], z) is None  # lifted, no tilt
+    assert label_motion(z, z, 5e-3, 5e-2, interior=np.array([False])) == [None]
+
+
+def test_label_motion_bad_inputs_raise():
+    z = np.zeros((2, 3))
+    with pytest.raises(ValueError, match="band"):
+        label_motion(z, z, 5e-3, 5e-2, band=0.5)
+    with pytest.raises(ValueError, match="speed_threshold"):
+        label_motion(z, z, 0.0, 5e-2)
+    with pytest.raises(ValueError, match=r"\(T, 3\)"):
+        label_motion(z, np.zeros((3, 3)), 5e-3, 5e-2)
+    with pytest.raises(ValueError, match="cov"):
+        label_motion(z, z, 5e-3, 5e-2, cov=np.zeros((2, 3, 3)))

@@ -8,7 +8,7 @@ ambiguous instants (``motion_labels``), the choice of a few informative instants
 """
 
 from poke_gym.estimation.kinematics import Kinematics, estimate_kinematics, fit_filters
-from poke_gym.estimation.labels import motion_labels
+from poke_gym.estimation.labels import label_motion, motion_labels
 from poke_gym.estimation.observations import build_observations, instant_scores, select_instants
 from poke_gym.estimation.pipeline import (
     EstimationSettings,
@@ -25,6 +25,7 @@ __all__ = [
     "experiment_observations",
     "fit_filters",
     "instant_scores",
+    "label_motion",
     "motion_labels",
     "select_instants",
 ]
