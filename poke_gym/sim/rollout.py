@@ -126,6 +126,37 @@ def particle_models(base: mujoco.MjModel, index: SceneIndex, thetas: NDArray[np.
     return out
 
 
+def batch_rollout(models: list[mujoco.MjModel], datas: list[mujoco.MjData],
+                  initial_states: NDArray[np.float64], controls: NDArray[np.float64],
+                  initial_warmstart: NDArray[np.float64] | None = None
+                  ) -> NDArray[np.float64]:
+    """Roll ``n`` (model, start, commands) triples out in one ``mujoco.rollout`` call.
+
+    The package's one batched rollout (:class:`BatchPredictor` and the planners' preview,
+    :mod:`poke_gym.sim.preview`, call it). No check of the result: the callers decide what
+    an unstable roll means.
+
+    Parameters
+    ----------
+    models : n models of one scene (e.g. :func:`particle_models`).
+    datas : one ``MjData`` of that scene per thread (their contents are overwritten).
+    initial_states : (n, nstate) ``mjSTATE_FULLPHYSICS`` start states.
+    controls : (n, T, nu) tip commands, one per step, m.
+    initial_warmstart : (nv,) solver warm start of every roll, or None.
+
+    Returns
+    -------
+    (n, T, nstate) full physics states *after* each step.
+    """
+    n = len(models)
+    warm = None
+    if initial_warmstart is not None:
+        warm = np.tile(np.asarray(initial_warmstart, dtype=np.float64), (n, 1))
+    state, _ = rollout.rollout(models, datas, initial_states, controls, nstep=controls.shape[1],
+                               initial_warmstart=warm)
+    return state
+
+
 class BatchPredictor:
     """Predict one behaviour's object motion for many particles at once.
 
@@ -183,14 +214,10 @@ class BatchPredictor:
         x0 = np.asarray(initial_state, dtype=np.float64)
         if x0.shape != (nstate,):
             raise ValueError(f"initial_state: expected shape ({nstate},), got {x0.shape}")
-        warm = None
-        if initial_warmstart is not None:
-            warm = np.tile(np.asarray(initial_warmstart, dtype=np.float64), (n, 1))
         for d in self.datas:
             mujoco.mj_resetData(self.base, d)
-        state, _ = rollout.rollout(models, self.datas, np.tile(x0, (n, 1)),
-                                   np.tile(ctrl[None], (n, 1, 1)), nstep=len(ctrl),
-                                   initial_warmstart=warm)
+        state = batch_rollout(models, self.datas, np.tile(x0, (n, 1)),
+                              np.tile(ctrl[None], (n, 1, 1)), initial_warmstart)
         if not np.all(np.isfinite(state)):
             raise SimulationUnstable("batched rollout: non-finite state")
         bad = [d.warning[int(w)].number for d in self.datas

@@ -42,6 +42,82 @@ STATE_ALL = mujoco.mjtState.mjSTATE_INTEGRATION
 """Everything the integrator reads (``copy`` and pickling keep it)."""
 
 
+def data_at(model: mujoco.MjModel, state: NDArray[np.float64], spec: mujoco.mjtState,
+            ctrl: NDArray[np.float64] | None = None) -> mujoco.MjData:
+    """A fresh ``MjData`` of ``model`` in ``state`` (a ``spec`` state vector), forwarded: the
+    scene copy every simulation on the side of a world starts from.
+
+    Parameters
+    ----------
+    model : the scene's model.
+    state : (mj_stateSize(model, spec),) state vector (``STATE_ALL``, ``STATE_SPEC``...).
+    spec : the state's components.
+    ctrl : (nu,) tip command to set as well, m (``STATE_ALL`` holds it), or None.
+
+    Returns
+    -------
+    mujoco.MjData
+    """
+    data = mujoco.MjData(model)
+    mujoco.mj_setState(model, data, np.asarray(state, dtype=np.float64), spec)
+    if ctrl is not None:
+        data.ctrl[:] = ctrl
+    mujoco.mj_forward(model, data)
+    return data
+
+
+def recentre(model: mujoco.MjModel, data: mujoco.MjData, index: SceneIndex,
+             radius: float) -> bool:
+    """Move the object back over the origin if its marker is farther than ``radius`` from it.
+
+    The world's rule at the start of every behaviour: the marker's x and y become 0 (height
+    and orientation kept) and the object's velocities 0, then ``mj_forward``.
+
+    Parameters
+    ----------
+    model, data : the simulation (``data`` modified).
+    index : its addresses.
+    radius : m.
+
+    Returns
+    -------
+    bool
+        Whether the object was moved.
+    """
+    a, b = index.obj_qpos, index.obj_dof
+    if np.hypot(data.qpos[a], data.qpos[a + 1]) <= radius:
+        return False
+    data.qpos[a:a + 2] = 0.0
+    data.qvel[b:b + 6] = 0.0
+    mujoco.mj_forward(model, data)
+    return True
+
+
+def overhead_view(model: mujoco.MjModel, data: mujoco.MjData, index: SceneIndex,
+                  xy: NDArray[np.float64], width: int = 96, height: int = 96,
+                  fov_deg: float = 40.0, camera_height: float = 0.5) -> DepthImage:
+    """Ray-cast depth image and silhouette from a camera looking down from above ``xy``.
+
+    Parameters
+    ----------
+    model, data : the simulation (positions up to date; not modified).
+    index : its addresses (the object body; the tip's body is seen through).
+    xy : (2,) world point under the camera, m.
+    width, height : pixels.
+    fov_deg : vertical field of view, degrees.
+    camera_height : camera height above the table, m.
+
+    Returns
+    -------
+    DepthImage
+    """
+    origin = np.array([xy[0], xy[1], camera_height])
+    dirs = ray_directions(origin, np.array([xy[0], xy[1], 0.0]), np.array([0.0, 1.0, 0.0]),
+                          fov_deg, width, height)
+    tip_body = int(model.geom_bodyid[index.tip_geom])
+    return cast(model, data, origin, dirs, index.body, tip_body)
+
+
 class PokeWorld:
     """The simulated world of one object.
 
@@ -116,8 +192,7 @@ class PokeWorld:
         clone.library = self.library
         clone._renderer = None
         clone.model = copy.copy(self.model) if model is None else model
-        clone.data = mujoco.MjData(clone.model)
-        clone._set_state(self._integration_state())
+        clone.data = data_at(clone.model, self._integration_state(), STATE_ALL)
         clone.rng = copy.deepcopy(self.rng)
         return clone
 
@@ -125,10 +200,6 @@ class PokeWorld:
         out = np.empty(mujoco.mj_stateSize(self.model, STATE_ALL))
         mujoco.mj_getState(self.model, self.data, out, STATE_ALL)
         return out
-
-    def _set_state(self, state: NDArray[np.float64]) -> None:
-        mujoco.mj_setState(self.model, self.data, state, STATE_ALL)
-        mujoco.mj_forward(self.model, self.data)
 
     def __getstate__(self) -> dict[str, Any]:
         """The object, settings, generator and integration state (the scene is recompiled)."""
@@ -140,7 +211,7 @@ class PokeWorld:
         self._build(state["obj"], state["noise"], state["config"], state["motion"],
                     state["recentre_radius"], state.get("library", DEFAULT_LIBRARY))
         self.rng = state["rng"]
-        self._set_state(state["state"])
+        self.data = data_at(self.model, state["state"], STATE_ALL)
 
     # --- state ---------------------------------------------------------------------------
     @property
@@ -202,11 +273,8 @@ class PokeWorld:
         mujoco.mj_forward(self.model, self.data)
         pos, _ = self.marker_pose()
         xy = pos[:2] + self.rng.standard_normal(2) * self.noise.marker_pos[:2]
-        origin = np.array([xy[0], xy[1], camera_height])
-        dirs = ray_directions(origin, np.array([xy[0], xy[1], 0.0]), np.array([0.0, 1.0, 0.0]),
-                              fov_deg, width, height)
-        tip_body = int(self.model.geom_bodyid[self.index.tip_geom])
-        return cast(self.model, self.data, origin, dirs, self.index.body, tip_body)
+        return overhead_view(self.model, self.data, self.index, xy, width, height, fov_deg,
+                             camera_height)
 
     def tip_view(self, target: NDArray[np.float64] | None = None, width: int = 64,
                  height: int = 48, fov_deg: float = 60.0) -> DepthImage:
@@ -233,16 +301,6 @@ class PokeWorld:
         dirs = ray_directions(origin, np.asarray(target, float), up, fov_deg, width, height)
         tip_body = int(self.model.geom_bodyid[self.index.tip_geom])
         return cast(self.model, self.data, origin, dirs, self.index.body, tip_body)
-
-    def _maybe_recentre(self) -> bool:
-        pos, _ = self.marker_pose()
-        if np.hypot(pos[0], pos[1]) <= self.recentre_radius:
-            return False
-        a, b = self.index.obj_qpos, self.index.obj_dof
-        self.data.qpos[a:a + 2] = 0.0
-        self.data.qvel[b:b + 6] = 0.0
-        mujoco.mj_forward(self.model, self.data)
-        return True
 
     # --- behaviours ----------------------------------------------------------------------
     def run_behaviour(self, index: int, target: NDArray[np.float64] | None = None
@@ -274,7 +332,7 @@ class PokeWorld:
         if target is not None and b.kind != "slide_aimed":
             raise ValueError(f"run_behaviour: a target is for slide_aimed behaviours, not "
                              f"{b.name}")
-        recentred = self._maybe_recentre()
+        recentred = recentre(self.model, self.data, self.index, self.recentre_radius)
         ray = plan_ray(b, self.silhouette(), self.config.tip_radius, self.motion, target)
         initial = self.get_state()
         warm = self.data.qacc_warmstart.copy()
