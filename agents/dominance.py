@@ -16,7 +16,8 @@ from numpy.typing import NDArray
 
 from agents.credal_set import CredalSet
 from agents.decision_rules import choose, interval_dominance
-from agents.prediction import GainTable, PredictionConfig, PredictivePlanner
+from agents.planner import PredictivePlanner
+from agents.prediction import GainTable, PredictionConfig
 
 RULES: tuple[str, ...] = ("gamma_maximin", "maximality", "e_admissibility", "hurwicz")
 """Decision rules the planner accepts after the dominance filter."""

@@ -23,7 +23,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from agents.prediction import GainTable, PredictionConfig, PredictivePlanner
+from agents.planner import PredictivePlanner
+from agents.prediction import GainTable, PredictionConfig
 from poke_gym import PARAMETER_NAMES
 
 _MASS, _MU = PARAMETER_NAMES.index("mass"), PARAMETER_NAMES.index("mu")

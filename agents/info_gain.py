@@ -14,7 +14,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from agents.prediction import GainTable, PredictionConfig, PredictivePlanner
+from agents.planner import PredictivePlanner
+from agents.prediction import GainTable, PredictionConfig
 
 
 def log_volume(ratios: NDArray[np.float64], floor: float) -> NDArray[np.float64]:

@@ -1,4 +1,5 @@
-"""Tests of the decision rules under imprecise probability (agents/decision_rules.py).
+"""Tests of the decision rules under imprecise probability (agents/decision_rules.py and the
+modules it gathers: rule_inputs, dominance_relations, e_admissibility).
 
 Oracles, all independent of the code under test:
 
@@ -20,7 +21,7 @@ import numpy as np
 import pytest
 from scipy.optimize import linprog
 
-import agents.decision_rules as dr
+import agents.e_admissibility as e_admissibility
 from agents.decision_rules import (
     RULES,
     CredalSet,
@@ -324,7 +325,7 @@ def test_many_states_against_scipy_lp():
 
 def test_column_generation_fallback(monkeypatch):
     """With one column-generation round only, undecided acts go to the full LP: still exact."""
-    monkeypatch.setattr(dr, "_CG_MAX_ITER", 1)
+    monkeypatch.setattr(e_admissibility, "_CG_MAX_ITER", 1)
     rng = np.random.default_rng(19)
     for kind in ("intervals", "possibility", "extreme_points"):
         for _ in range(10):

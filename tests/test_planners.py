@@ -16,23 +16,11 @@ from scipy.optimize import linprog
 from agents.dominance import DominanceAgent
 from agents.heuristic import HeuristicAgent
 from agents.info_gain import InfoGainAgent, log_volume
-from agents.prediction import (
-    GainTable,
-    PredictionConfig,
-    _label,
-    _ObsContext,
-    hypothetical_ratios,
-    predict_observations,
-    representatives,
-    rest_pool,
-    resting_mask,
-    simulate_exact,
-)
+from agents.prediction import GainTable, PredictionConfig, hypothetical_ratios
+from agents.preview import predict_observations
 from agents.registry import make_agent
 from poke_gym import PARAMETER_NAMES
 from poke_gym.belief.state import scored_subset
-from poke_gym.estimation.kinematics import Kinematics
-from poke_gym.estimation.labels import motion_labels
 from training.evaluate import make_poke_env
 
 # A cheap screening for the env tests: a slide and a topple in two directions, one probe.
@@ -153,131 +141,13 @@ def test_dominance_pick_brute_force(rule):
             assert lo[a] >= lo.max() - 1e-9
 
 
-# ------------------------------------------------------------------ predictions
-def test_exact_simulation_matches_env_step():
-    env, obs, info = _env(1)
-    u = env.unwrapped
-    truth = np.array([info["truth"][k] for k in PARAMETER_NAMES])
-    _, predicted = simulate_exact(u, 4, truth)
-    _, own = simulate_exact(u, 4)
-    env.step(4)
-    actual = u.filter.history
-    assert len(predicted) == len(actual) == len(own) > 0
-    for p, o, a in zip(predicted, own, actual, strict=True):
-        assert p.motion == a.motion == o.motion
-        np.testing.assert_array_equal(o.force, a.force)
-        np.testing.assert_allclose(p.force, a.force, atol=1e-8)
-        np.testing.assert_allclose(p.acceleration, a.acceleration, atol=1e-8)
-        np.testing.assert_allclose(p.position, a.position, atol=1e-10)
-    env.close()
-
-
-def test_fast_prediction_with_truth_resembles_env_observation():
-    env, obs, info = _env(1)
-    u = env.unwrapped
-    truth = np.array([info["truth"][k] for k in PARAMETER_NAMES])
-    for b in (0, 4):
-        pred = predict_observations(u, truth[None], [b]).observations[(b, 0)]
-        _, actual = simulate_exact(u, b)
-        moving = [o for o in actual if o.motion != "stationary"]
-        assert pred and moving
-        for p in pred:
-            assert p.motion in {o.motion for o in moving}
-            near = min(np.linalg.norm(p.force - o.force) for o in moving)
-            assert near < 0.25 * np.linalg.norm(p.force) + 0.5
-    env.close()
-
-
-def test_prediction_leaves_probes_empty():
-    env, obs, info = _env(2)
-    u = env.unwrapped
-    probes = [b.index for b in u.world.behaviours if b.kind.startswith("probe")]
-    pred = predict_observations(u, u.filter.particles[:2], probes)
-    assert pred.observations == {} and pred.rollout_steps == 0
-    env.close()
-
-
+# ------------------------------------------------------------------ the what-if
 def test_hypothetical_ratios_without_data_are_the_filter_ratios():
     env, obs, info = _env(4)
     belief = env.unwrapped.filter
     ours = hypothetical_ratios(belief, [])[0]  # at the prior: equal SMC weights
     theirs = np.array([belief.width_ratios()[k] for k in PARAMETER_NAMES])
     assert ours.tobytes() == theirs.tobytes()
-    env.close()
-
-
-def test_representatives_brute_force():
-    rng = np.random.default_rng(3)
-    for _ in range(20):
-        n = int(rng.integers(5, 60))
-        ll = -rng.exponential(10.0, size=n)
-        th = rng.normal(size=(n, 11))
-        idx = representatives(ll, th, 5)
-        assert idx[0] == int(np.argmax(ll))
-        assert len(set(idx.tolist())) == idx.size == min(5, n)
-        region = [i for i in range(n) if -2 * (ll[i] - ll.max()) <= 19.675137572682495]
-        lo_mass = min(region, key=lambda i: (th[i, 0], i))
-        assert lo_mass in idx.tolist()
-
-
-def _ctx(band: float) -> _ObsContext:
-    return _ObsContext(geometry=None, experiment=None, force_cov=np.eye(3),
-                       contact_cov=np.eye(3), pose_err=0.0, motions=(), contact_force=0.3,
-                       speed=5e-3, spin=5e-2, max_instants=4, band=band)
-
-
-def test_label_without_band_is_the_envs_noise_free_decision_table():
-    """band = 1: the env's ``motion_labels`` on noise-free kinematics (zero covariance)."""
-    rng = np.random.default_rng(5)
-    n = 400
-    v = rng.normal(size=(n, 3)) * rng.choice([1e-3, 5e-3, 3e-2], size=(n, 1))
-    w = rng.normal(size=(n, 3)) * rng.choice([1e-2, 5e-2, 3e-1], size=(n, 1))
-    v[: n // 4, 2] = 0.0
-    w[: n // 2, :2] = 0.0
-    kin = Kinematics(times=np.arange(n, dtype=float), position=np.zeros((n, 3)),
-                     rotation=np.tile(np.eye(3), (n, 1, 1)), velocity=v, omega=w,
-                     acceleration=np.zeros((n, 3)), alpha=np.zeros((n, 3)),
-                     cov=np.zeros((n, 12, 12)), window=np.zeros((n, 2), dtype=np.int64),
-                     interior=np.ones(n, dtype=bool))
-    expect = motion_labels(kin, 5e-3, 5e-2, 3.0)
-    got = [_label(v[i], w[i], _ctx(1.0), 1.0) for i in range(n)]
-    assert got == expect
-    assert {"rotating", "translating", "stationary", "pivoting", None} <= set(expect)
-
-
-def test_label_band_refuses_only_near_the_thresholds():
-    ctx = _ctx(1.25)
-    z = np.zeros(3)
-    assert _label(np.array([0.05, 0, 0]), np.array([0, 0, 0.07]), ctx, 1.25) == "rotating"
-    assert _label(np.array([0.05, 0, 0]), np.array([0, 0, 0.055]), ctx, 1.25) is None
-    assert _label(np.array([0.05, 0, 0]), np.array([0, 0, 0.035]), ctx, 1.25) == "translating"
-    assert _label(np.array([0.003, 0, 0]), z, ctx, 1.25) == "stationary"
-    assert _label(np.array([0.0045, 0, 0]), z, ctx, 1.25) is None
-    assert _label(z, np.array([0.07, 0, 0]), ctx, 1.25) == "pivoting"
-    assert _label(np.array([0.0, 0, 0.01]), z, ctx, 1.25) is None  # lifted, no tilt
-
-
-def test_rest_pool_groups_by_hand():
-    ll = np.array([0.0, -1.0, -2.0, -50.0, -0.5])
-    th = np.zeros((5, 11))
-    th[:, 0] = [1.0, 0.2, 3.0, 0.1, 2.0]     # mass; particle 3 is outside the region
-    th[:, 4] = [0.5, 0.9, 0.1, 0.05, 0.3]    # mu
-    got = rest_pool(ll, th, size=1)
-    # best (0), lowest mass in the region (1), highest (2), lowest mu (2), highest mu (1)
-    assert got.tolist() == [0, 1, 2]
-    assert 3 not in rest_pool(ll, th, size=4).tolist()
-
-
-def test_resting_mask_truth_rests_and_an_outside_com_falls():
-    env, obs, info = _env(1)
-    u = env.unwrapped
-    truth = np.array([info["truth"][k] for k in PARAMETER_NAMES])
-    outside = truth.copy()
-    lo, hi = (np.asarray(b) for b in info["geometry"]["com_box"])
-    outside[1] = hi[0] + 0.5 * (hi[0] - lo[0])  # centre of mass beyond the object's side
-    outside[3] = hi[2]                          # and high
-    mask = resting_mask(u.world, np.stack([truth, outside]))
-    assert mask.tolist() == [True, False]
     env.close()
 
 
@@ -329,44 +199,4 @@ def test_bad_settings_raise():
         HeuristicAgent().act(np.zeros(60, np.float32), {})
     with pytest.raises(ValueError, match="thetas"):
         env, _, _ = _env(2)
-        predict_observations(env.unwrapped, np.zeros((2, 3)), [0])
-
-
-def test_representatives_of_a_subset_use_the_beliefs_region():
-    """Extremes come from the whole belief's likelihood region, not the subset's own
-    (0.5 chi2_11(0.95) = 9.84): index 0 is plausible within the subset only."""
-    ll = np.array([-10.0, -1.0, -2.0])
-    theta = np.zeros((3, 11))
-    theta[:, 0] = [5.0, 1.0, 2.0]  # mass
-    theta[:, 4] = [0.5, 0.5, 0.5]
-    assert list(representatives(ll, theta, 2)) == [1, 0]  # the subset's own region
-    assert list(representatives(ll, theta, 2, ll_max=0.0)) == [1, 2]
-    # no subset particle in the belief's region: the plausibility order alone
-    assert list(representatives(ll - 50.0, theta, 3, ll_max=0.0)) == [1, 2, 0]
-
-
-def test_rest_pool_and_label_refuse_silent_defaults():
-    with pytest.raises(ValueError, match="size"):
-        rest_pool(np.zeros(4), np.zeros((4, 11)), size=0)
-    ctx = _ctx(2.0)  # the band travels with the context
-    v, w = np.array([0.05, 0, 0]), np.array([0, 0, 0.07])  # omega_z within 2x of 0.05
-    assert _label(v, w, ctx) is None
-    assert _label(v, w, ctx, 1.25) == "rotating"
-
-
-def test_slope_weights_reproduce_the_least_squares_slope():
-    """Oracle: numpy's polyfit slope of the running sum of random accelerations equals the
-    kernel-weighted accelerations (all rows sampled); the weights are a convex combination
-    also when only every 5th row is sampled."""
-    from agents.prediction import _slope_weights
-
-    rng = np.random.default_rng(3)
-    rows = np.arange(40, 91)
-    for _ in range(5):
-        a = rng.normal(size=len(rows))
-        v = np.cumsum(a)
-        slope = np.polyfit(rows.astype(float), v, 1)[0]
-        assert _slope_weights(rows, rows) @ a == pytest.approx(slope, rel=1e-10, abs=1e-12)
-    w = _slope_weights(rows, rows[::5])
-    assert np.all(w >= 0) and w.sum() == pytest.approx(1.0)
-    assert w.argmax() == len(w) // 2  # peaked at the centre
+        predict_observations(env.unwrapped, np.zeros((2, 3)), [0], PredictionConfig())

@@ -67,7 +67,7 @@ def test_replay_writes_a_playable_video_of_the_evaluated_episode(tmp_path: Path,
 def test_frames_follow_the_recorded_motion_and_draw_the_force() -> None:
     """The film's frames place the object where the experiment's streams say, leave the env
     as it was, and draw the force arrow above the threshold only."""
-    from agents.prediction import simulate_exact
+    from agents.preview import simulate_exact
     from training.evaluate import make_poke_env
 
     env = make_poke_env("box-0", n_particles=16, experiments=2)

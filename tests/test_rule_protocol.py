@@ -15,7 +15,8 @@ import pytest
 
 import poke_gym  # noqa: F401  (registers UnknownObjectPoke-v0)
 from agents.heuristic import HeuristicAgent
-from agents.prediction import PredictionConfig, predict_observations, predict_ratios
+from agents.prediction import PredictionConfig, predict_ratios
+from agents.preview import predict_observations
 from poke_gym import PARAMETER_NAMES
 from poke_gym.belief.evidence import compute_evidence
 from poke_gym.belief.filter import BoundedParticleFilter

@@ -7,7 +7,7 @@
 The episode is the one ``training.evaluate`` runs for the same agent, object (a built-in
 name, e.g. ``box-0``), ``--seed`` and episode index ``--episode`` (the same reset and agent
 seeds, ``EpisodeTask.seeds``). Before each experiment the planner's choice is run on a copy
-of the world (:func:`agents.prediction.simulate_exact`, as ``env.step`` runs it, without
+of the world (:func:`agents.preview.simulate_exact`, as ``env.step`` runs it, without
 touching the env), and its true motion is drawn frame by frame: the MuJoCo scene with the
 outer geometry bound (red vertices, the COM box) and the inner one (green vertices) placed by
 the object's pose, the measured tip force as an orange arrow, and beside it the credal
@@ -179,7 +179,7 @@ def replay(cfg: ReplayConfig) -> dict[str, Any]:
     RuntimeError
         If the experiment run on the copy did not give the observations the env's did.
     """
-    from agents.prediction import simulate_exact
+    from agents.preview import simulate_exact
     from agents.registry import make_agent
     from training.evaluate import DEFAULT_ENV_FACTORY, EpisodeTask, make_poke_env
 

@@ -1,0 +1,250 @@
+"""What the planners predict the env would observe: the sim's push preview made into the env's
+observations, and the exact closed-loop check.
+
+:func:`preview_start` is the one place where a decision's preview reads the simulator's true
+object and state (``world.model``, ``world.get_state()``): every fast prediction simulates the
+scene it returns (:func:`push_preview`). Predicting from the belief only (objects built from
+the particles and the geometry bounds, at the tracked pose) replaces that function alone.
+
+For particles ``thetas`` and push behaviours, :func:`predict_observations` plans every push on
+a :class:`poke_gym.sim.preview.PushPreview` (open loop, the tip ``gap`` before the contact,
+the first ``push_fraction`` of the push profile), rolls every (push, particle) pair out in one
+batched rollout per push length and, at ``n_instants`` steps spread over the second half of
+each push, turns what the simulation shows (:class:`poke_gym.sim.preview.PreviewInstant`) into
+a noise-free observation like the env's (:func:`predicted_observation`): the motion case by
+the estimation's rule (:func:`poke_gym.estimation.labels.label_motion`, no covariance, the
+refusal band ``label_band``), the footprint from the env's outer geometry bound (padded by
+the pose error, as ``poke_gym.envs.experiment`` does), the env's covariances and its
+model-error split. Instants without firm contact, or whose motion case the env does not use,
+give none; probes and pushes that miss the object predict no observation.
+
+:func:`simulate_exact` runs one *whole* behaviour closed loop on a copy of the world (a copy of
+its random stream), for checking the fast predictions against what the env would really see.
+
+Nothing here changes the env: the world's model and data are only read.
+"""
+
+from __future__ import annotations
+
+import copy
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from poke_gym.belief.observation import Observation
+from poke_gym.envs.experiment import (
+    enclosing_polygon,
+    model_error_split,
+    pose_error,
+    result_observations,
+)
+from poke_gym.estimation.labels import label_motion
+from poke_gym.mechanics.wrench import validate_footprint
+from poke_gym.sim.preview import PreviewInstant, PreviewStart, PushPreview
+from poke_gym.sim.rollout import set_params
+
+if TYPE_CHECKING:
+    from agents.prediction import PredictionConfig
+
+__all__ = [
+    "ObservationContext",
+    "PushPredictions",
+    "observation_context",
+    "predict_observations",
+    "predicted_observation",
+    "preview_start",
+    "push_preview",
+    "simulate_exact",
+]
+
+
+# ------------------------------------------------------------------ the scene simulated
+def preview_start(env: Any) -> PreviewStart:
+    """The scene and start state every fast prediction of a decision simulates.
+
+    Today: the world's own model (the true object: its shape and, before the particles'
+    parameters are written into copies, its mass properties) in the simulator's current
+    state. This is the only place the planners' predictions read them.
+
+    Parameters
+    ----------
+    env : the unwrapped env (read only).
+
+    Returns
+    -------
+    PreviewStart
+    """
+    world = env.world
+    return PreviewStart(model=world.model, index=world.index, state=world.get_state(),
+                        ctrl=world.data.ctrl.copy(), warmstart=world.data.qacc_warmstart.copy())
+
+
+def push_preview(env: Any, nthread: int = 2) -> PushPreview:
+    """A :class:`PushPreview` of :func:`preview_start` with the world's behaviour settings
+    (its motion, tip radius and recentring radius: the robot's own, not the object's)."""
+    world = env.world
+    return PushPreview(preview_start(env), motion=world.motion,
+                       tip_radius=world.config.tip_radius,
+                       recentre_radius=world.recentre_radius, nthread=nthread)
+
+
+# ------------------------------------------------------------------ observations
+@dataclass(frozen=True)
+class ObservationContext:
+    """What turns a previewed instant into an observation like the env's.
+
+    Attributes
+    ----------
+    geometry : the env's ``GeometryBounds`` (its outer bound gives the footprint).
+    experiment : the env's ``ExperimentConfig`` (for ``model_error_split``).
+    force_cov : (3, 3) force covariance of a block-averaged sample, N^2.
+    contact_cov : (3, 3) contact point covariance, m^2.
+    pose_err : the pose error padding the footprint, m.
+    motions : the motion cases the env uses.
+    contact_force : least tip force of an observation, N.
+    speed, spin : the labels' thresholds, m/s and rad/s.
+    max_instants : the env's observations per experiment.
+    band : the labels' refusal band (``PredictionConfig.label_band``).
+    """
+
+    geometry: Any
+    experiment: Any
+    force_cov: NDArray[np.float64]
+    contact_cov: NDArray[np.float64]
+    pose_err: float
+    motions: tuple[str, ...]
+    contact_force: float
+    speed: float
+    spin: float
+    max_instants: int
+    band: float
+
+
+def observation_context(env: Any, tip_radius: float, band: float) -> ObservationContext:
+    """The env's settings for :func:`predicted_observation` (its noise, estimation and
+    experiment settings and its geometry bounds; read only)."""
+    cfg, noise = env.config.experiment, env.config.noise
+    block = max(int(cfg.block), 1)
+    f_std = np.asarray(noise.tip_force, dtype=np.float64) / np.sqrt(block)
+    p_std = np.asarray(noise.tip_pos, dtype=np.float64) / np.sqrt(block)
+    s = cfg.estimation
+    return ObservationContext(
+        geometry=env.geometry, experiment=cfg, force_cov=np.diag(f_std ** 2),
+        contact_cov=np.diag(p_std ** 2 + tip_radius ** 2 / 3.0),
+        pose_err=pose_error(noise, cfg, block), motions=tuple(cfg.motions),
+        contact_force=float(cfg.contact_force), speed=float(s.speed_threshold),
+        spin=float(s.spin_threshold), max_instants=int(s.max_instants), band=float(band))
+
+
+def predicted_observation(instant: PreviewInstant, ctx: ObservationContext
+                          ) -> Observation | None:
+    """The noise-free observation of a previewed instant, or None where the env would have
+    none (tip force at most ``contact_force``, no motion case or one the env does not use,
+    no footprint)."""
+    if np.linalg.norm(instant.force) <= ctx.contact_force:
+        return None
+    motion = label_motion(instant.velocity[None], instant.omega[None], ctx.speed, ctx.spin,
+                          band=ctx.band)[0]
+    if motion is None or motion not in ctx.motions:
+        return None
+    rot, pos = instant.rotation, instant.position
+    poly = ctx.geometry.footprint(ctx.pose_err + 1e-3, pose=(rot, pos))
+    if len(poly) == 0:
+        return None
+    foot = validate_footprint(enclosing_polygon(poly, ctx.pose_err + 1e-6), convexify=True)
+    obs = Observation(position=pos, rotation=rot, velocity=instant.velocity,
+                      omega=instant.omega, acceleration=instant.acceleration,
+                      alpha=instant.alpha, kinematics_cov=np.zeros((6, 6)),
+                      contact_point=instant.contact_point, force=instant.force,
+                      force_cov=ctx.force_cov, footprint=foot, motion=motion,
+                      contact_cov=ctx.contact_cov, time=instant.time)
+    return model_error_split(obs, ctx.experiment)  # the env's split (noise-free kinematics)
+
+
+@dataclass
+class PushPredictions:
+    """Predicted observations of pushes for given particles.
+
+    Attributes
+    ----------
+    observations : ``{(behaviour, j): [Observation, ...]}`` for every planned push and
+        particle ``j`` (possibly empty lists); probes and missed rays are absent.
+    rollout_steps : MuJoCo steps the batched rollouts ran.
+    rollout_seconds : wall time of the batched rollout calls alone, s.
+    """
+
+    observations: dict[tuple[int, int], list[Observation]]
+    rollout_steps: int
+    rollout_seconds: float
+
+
+def predict_observations(env: Any, thetas: NDArray[np.float64], behaviours: list[int],
+                         config: PredictionConfig, preview: PushPreview | None = None
+                         ) -> PushPredictions:
+    """Simulate the pushes of ``behaviours`` for particles ``thetas`` (module docstring).
+
+    Parameters
+    ----------
+    env : the unwrapped env (read only).
+    thetas : (k, 11) particle parameters (kg, m, -, kg m^2; marker frame).
+    behaviours : behaviour indices.
+    config : the prediction settings.
+    preview : the decision's preview; default :func:`push_preview` of ``env``.
+
+    Returns
+    -------
+    PushPredictions
+    """
+    world = env.world
+    th = np.asarray(thetas, dtype=np.float64)
+    if th.ndim != 2 or th.shape[1] != 11 or th.shape[0] < 1:
+        raise ValueError(f"predict_observations: thetas must be (k, 11), got {th.shape}")
+    n_b = len(world.behaviours)
+    if any(not 0 <= int(i) < n_b for i in behaviours):
+        raise ValueError(f"predict_observations: behaviour indices must be in 0..{n_b - 1}")
+    prev = preview or push_preview(env, config.nthread)
+    view = prev.view()
+    pushes = [p for p in (prev.plan_push(world.behaviours[int(i)], view, config.gap,
+                                         config.push_fraction) for i in behaviours)
+              if p is not None]
+    run = prev.run(th, pushes, config.n_instants, config.half_window)
+    ctx = observation_context(env, prev.tip_radius, config.label_band)
+    keep = min(ctx.max_instants, config.max_observations)
+    out: dict[tuple[int, int], list[Observation]] = {}
+    for key, instants in run.instants.items():
+        found = (predicted_observation(i, ctx) for i in instants)
+        out[key] = [o for o in found if o is not None][:keep]
+    return PushPredictions(out, run.steps, run.seconds)
+
+
+# ------------------------------------------------------------------ exact check
+def simulate_exact(env: Any, index: int, theta: NDArray[np.float64] | None = None
+                   ) -> tuple[Any, list[Observation]]:
+    """Run behaviour ``index`` closed loop on a copy of the env's world, as ``env.step`` would.
+
+    The copy (``PokeWorld.copy``) has the world's state, random stream (a copy: the env's is
+    not advanced) and, if ``theta`` is given, that particle's parameters (``set_params``);
+    the streams become observations by the env's own glue (``result_observations``). A check
+    of the fast predictions: it runs on the true world by design.
+
+    Parameters
+    ----------
+    env : the unwrapped env (read only).
+    index : behaviour index.
+    theta : (11,) parameters, or None for the world's own (true) model.
+
+    Returns
+    -------
+    (BehaviourResult, list of Observation)
+    """
+    world = env.world
+    model = None
+    if theta is not None:
+        model = copy.copy(world.model)
+        set_params(model, world.index, np.asarray(theta, dtype=np.float64))
+    result = world.copy(model).run_behaviour(int(index))
+    cfg = env.config
+    est = result_observations(result, copy.deepcopy(env.geometry), cfg.noise, cfg.experiment)
+    return result, [] if est is None else list(est.observations)
