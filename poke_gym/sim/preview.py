@@ -342,6 +342,15 @@ class PushPreview:
         den = float(t @ t) or 1.0
         return lin.mean(axis=0), ang.mean(axis=0), t @ lin / den, t @ ang / den
 
+    def _contact(self, model: mujoco.MjModel, data: mujoco.MjData, state: NDArray[np.float64],
+                 ctrl: NDArray[np.float64]) -> tuple[NDArray[np.float64],
+                                                     NDArray[np.float64] | None]:
+        """Tip force on the object (N) and contact point (m, or None) in ``state``."""
+        mujoco.mj_setState(model, data, state, STATE_SPEC)
+        data.ctrl[:] = ctrl
+        mujoco.mj_forward(model, data)
+        return tip_contact(model, data, self.index.tip_geom, self.index.geoms)
+
     def instant(self, model: mujoco.MjModel, data: mujoco.MjData, states: NDArray[np.float64],
                 controls: NDArray[np.float64], row: int, half: int) -> PreviewInstant | None:
         """What one rolled-out push shows around step ``row``, or None without tip contact.
@@ -359,26 +368,19 @@ class PushPreview:
         row : the step.
         half : half width of the window, steps.
         """
-        ix = self.index
         rows = np.arange(max(row - half, 0), min(row + half, len(states) - 1) + 1)
         forces = []
         for r in rows[::_FORCE_EVERY]:
-            mujoco.mj_setState(model, data, states[r], STATE_SPEC)
-            data.ctrl[:] = controls[r]
-            mujoco.mj_forward(model, data)
-            f, pt = tip_contact(model, data, ix.tip_geom, ix.geoms)
+            f, pt = self._contact(model, data, states[r], controls[r])
             if pt is None:
                 return None
             forces.append(f)
         force = slope_weights(rows, rows[::_FORCE_EVERY]) @ np.asarray(forces)
-        mujoco.mj_setState(model, data, states[row], STATE_SPEC)
-        data.ctrl[:] = controls[row]
-        mujoco.mj_forward(model, data)
-        _, point = tip_contact(model, data, ix.tip_geom, ix.geoms)
+        _, point = self._contact(model, data, states[row], controls[row])
         if point is None:
             return None
         v, w, acc, alpha = self._window_kinematics(states, rows)
-        a = ix.obj_qpos
+        a = self.index.obj_qpos
         return PreviewInstant(time=float(data.time), position=data.qpos[a:a + 3].copy(),
                               rotation=quat_to_mat(data.qpos[a + 3:a + 7]), velocity=v,
                               omega=w, acceleration=acc, alpha=alpha, force=force,

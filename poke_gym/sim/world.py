@@ -112,8 +112,17 @@ def overhead_view(model: mujoco.MjModel, data: mujoco.MjData, index: SceneIndex,
     DepthImage
     """
     origin = np.array([xy[0], xy[1], camera_height])
-    dirs = ray_directions(origin, np.array([xy[0], xy[1], 0.0]), np.array([0.0, 1.0, 0.0]),
-                          fov_deg, width, height)
+    return camera_view(model, data, index, origin, np.array([xy[0], xy[1], 0.0]),
+                       np.array([0.0, 1.0, 0.0]), fov_deg, width, height)
+
+
+def camera_view(model: mujoco.MjModel, data: mujoco.MjData, index: SceneIndex,
+                origin: NDArray[np.float64], target: NDArray[np.float64],
+                up: NDArray[np.float64], fov_deg: float, width: int, height: int) -> DepthImage:
+    """Ray-cast depth image of the scene from ``origin`` looking at ``target`` (world, m;
+    ``up`` the image's approximate up); the object's hits form the silhouette and the tip's
+    geoms are seen through (the camera rides on it or above it)."""
+    dirs = ray_directions(origin, target, up, fov_deg, width, height)
     tip_body = int(model.geom_bodyid[index.tip_geom])
     return cast(model, data, origin, dirs, index.body, tip_body)
 
@@ -298,9 +307,8 @@ class PokeWorld:
         fwd = np.asarray(target, float) - origin
         up = np.array([0.0, 0.0, 1.0]) if abs(fwd[2]) < 0.9 * np.linalg.norm(fwd) else \
             np.array([0.0, 1.0, 0.0])
-        dirs = ray_directions(origin, np.asarray(target, float), up, fov_deg, width, height)
-        tip_body = int(self.model.geom_bodyid[self.index.tip_geom])
-        return cast(self.model, self.data, origin, dirs, self.index.body, tip_body)
+        return camera_view(self.model, self.data, self.index, origin, np.asarray(target, float),
+                           up, fov_deg, width, height)
 
     # --- behaviours ----------------------------------------------------------------------
     def run_behaviour(self, index: int, target: NDArray[np.float64] | None = None
