@@ -14,7 +14,8 @@ recentred by the world's rule (:func:`poke_gym.sim.world.recentre`), and offers:
   rim points) and the tip is placed ``gap`` before it, at rest; then it is commanded along
   the ray at the push speed over the gap and by the first ``fraction`` of the behaviour's
   push profile (:func:`poke_gym.sim.behaviours.push_steps`; no leash: the actuators' force
-  limit stands in for it). Probes and rays that miss the object give None;
+  limit stands in for it). Kinds other than slides and topples (probes, and the ``"v0.2"``
+  library's excitation kinds) and rays that miss the object give None;
 - :meth:`PushPreview.resting`: which parameter vectors leave the object at rest where it
   starts (tip held, no push);
 - :meth:`PushPreview.roll`: every (push, particle) pair of equal-length pushes in one batched
@@ -227,8 +228,8 @@ class PushPreview:
 
     def plan_push(self, b: Behaviour, view: DepthImage, gap: float,
                   fraction: float = 1.0) -> Push | None:
-        """Behaviour ``b``'s open-loop push (module docstring), or None for a probe or a ray
-        that misses the object.
+        """Behaviour ``b``'s open-loop push (module docstring), or None for a kind other than
+        ``slide`` and ``topple`` or a ray that misses the object.
 
         Parameters
         ----------
