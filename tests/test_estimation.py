@@ -492,3 +492,5 @@ def test_label_motion_bad_inputs_raise():
         label_motion(z, np.zeros((3, 3)), 5e-3, 5e-2)
     with pytest.raises(ValueError, match="cov"):
         label_motion(z, z, 5e-3, 5e-2, cov=np.zeros((2, 3, 3)))
+    with pytest.raises(ValueError, match="interior"):
+        label_motion(z, z, 5e-3, 5e-2, interior=np.ones(3, dtype=bool))

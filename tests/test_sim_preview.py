@@ -117,3 +117,12 @@ def test_bad_settings_raise():
     with pytest.raises(ValueError, match="nthread"):
         PushPreview(start, motion=world.motion, tip_radius=0.005, recentre_radius=0.1,
                     nthread=0)
+    preview = _preview(world)
+    slide = next(b for b in world.behaviours if b.kind == "slide")
+    with pytest.raises(ValueError, match="gap"):
+        preview.plan_push(slide, preview.view(), -0.001)
+    with pytest.raises(ValueError, match="fraction"):
+        preview.plan_push(slide, preview.view(), 0.004, fraction=0.0)
+    truth = theta_of_model(world.model, world.index)[None]
+    with pytest.raises(ValueError, match="n_instants"):
+        preview.run(truth, [], 0, 25)

@@ -61,6 +61,18 @@ def _decide(
     return out
 
 
+def _check_settings(speed_threshold: float, spin_threshold: float, margin: float,
+                    band: float) -> None:
+    """Raise ValueError naming the first bad setting of :func:`label_motion`."""
+    for name, val in (("speed_threshold", speed_threshold), ("spin_threshold", spin_threshold)):
+        if not np.isfinite(val) or val <= 0:
+            raise ValueError(f"label_motion: {name} must be finite and > 0, got {val}")
+    if not np.isfinite(margin) or margin < 0:
+        raise ValueError(f"label_motion: margin must be finite and >= 0, got {margin}")
+    if not np.isfinite(band) or band < 1:
+        raise ValueError(f"label_motion: band must be finite and >= 1, got {band}")
+
+
 def label_motion(
     velocity: NDArray[np.float64],
     omega: NDArray[np.float64],
@@ -102,15 +114,9 @@ def label_motion(
     ------
     ValueError
         If a threshold is not positive, the margin negative, the band below 1 (or any of them
-        not finite), or the shapes disagree.
+        not finite), or the shapes of velocity, omega, cov and interior disagree.
     """
-    for name, val in (("speed_threshold", speed_threshold), ("spin_threshold", spin_threshold)):
-        if not np.isfinite(val) or val <= 0:
-            raise ValueError(f"label_motion: {name} must be finite and > 0, got {val}")
-    if not np.isfinite(margin) or margin < 0:
-        raise ValueError(f"label_motion: margin must be finite and >= 0, got {margin}")
-    if not np.isfinite(band) or band < 1:
-        raise ValueError(f"label_motion: band must be finite and >= 1, got {band}")
+    _check_settings(speed_threshold, spin_threshold, margin, band)
     v, w = np.asarray(velocity, dtype=np.float64), np.asarray(omega, dtype=np.float64)
     n = len(v)
     if v.shape != (n, 3) or w.shape != (n, 3):
@@ -120,6 +126,8 @@ def label_motion(
     if c is not None and (c.ndim != 3 or c.shape[0] != n or c.shape[1] < 6):
         raise ValueError(f"label_motion: cov must be (T, >= 6, >= 6), got {c.shape}")
     inside = np.ones(n, dtype=bool) if interior is None else np.asarray(interior, dtype=bool)
+    if inside.shape != (n,):
+        raise ValueError(f"label_motion: interior must be (T,) = ({n},), got {inside.shape}")
 
     def block(a: int, b: int) -> NDArray[np.float64] | None:
         return None if c is None else c[:, a:b, a:b]

@@ -237,7 +237,16 @@ class PushPreview:
         view : the overhead view its ray is planned from (:meth:`view`).
         gap : the tip starts this far before the contact, m.
         fraction : the part of the push profile commanded, in (0, 1].
+
+        Raises
+        ------
+        ValueError
+            If ``gap`` is negative or not finite, or ``fraction`` is not in (0, 1].
         """
+        if not (np.isfinite(gap) and gap >= 0):
+            raise ValueError(f"PushPreview.plan_push: gap must be finite and >= 0, got {gap}")
+        if not 0.0 < float(fraction) <= 1.0:
+            raise ValueError(f"PushPreview.plan_push: fraction must be in (0, 1], got {fraction}")
         if b.kind not in ("slide", "topple"):
             return None
         motion, d, ix = self.motion, self.data, self.index
@@ -402,7 +411,15 @@ class PushPreview:
         Returns
         -------
         PreviewRun
+
+        Raises
+        ------
+        ValueError
+            If ``n_instants`` or ``half_window`` is below 1.
         """
+        if int(n_instants) < 1 or int(half_window) < 1:
+            raise ValueError(f"PushPreview.run: n_instants and half_window must be >= 1, got "
+                             f"{n_instants} and {half_window}")
         models = self.models(thetas)
         scratch = [mujoco.MjData(model) for model in models]
         out: dict[tuple[int, int], list[PreviewInstant]] = {}

@@ -271,9 +271,8 @@ class PokeWorld:
 
         Parameters
         ----------
-        width, height : pixels.
-        fov_deg : vertical field of view, degrees.
-        camera_height : camera height above the table, m.
+        width, height, fov_deg, camera_height : as :func:`overhead_view` (pixels, degrees,
+            m above the table).
 
         Returns
         -------
