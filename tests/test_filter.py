@@ -910,5 +910,5 @@ def test_intervals_are_nested_across_searched_levels():
         f.update(o)
     for joint in (False, True):
         arrays = [f.interval_array(lv, joint) for lv in levels]
-        for inner, outer in zip(arrays, arrays[1:]):
+        for inner, outer in zip(arrays[:-1], arrays[1:], strict=True):
             assert np.all(outer[:, 0] <= inner[:, 0]) and np.all(outer[:, 1] >= inner[:, 1])
