@@ -17,6 +17,7 @@ import numpy as np
 
 from poke_gym.belief.filter_options import check_filter_options
 from poke_gym.envs.experiment import ExperimentConfig
+from poke_gym.envs.reward import check_reward, reward_weights
 from poke_gym.sim import FAMILIES, SensorNoise
 
 ENV_FILTER_OPTIONS: dict[str, Any] = {"hull_resolution": 12, "profile_iterations": 0}
@@ -187,6 +188,12 @@ class EnvConfig:
         1.0, check=number(0.0, strict=False), doc="weight of the geometry reward term")
     credal_level: float = setting(
         0.95, check=level, doc="level of the reported intervals (marginal; the reward's too)")
+    reward: str = setting(
+        "width", check=check_reward,
+        doc="`\"width\"` (summed ratios) or `\"log_volume\"` (summed logs)")
+    reward_parameters: tuple[tuple[str, float], ...] = setting(
+        None, check=lambda name, v: reward_weights(v, name),
+        doc="parameters scored: None (all), names or {name: weight}")
     filter_options: dict[str, Any] = setting(
         check=filter_options, factory=lambda: dict(ENV_FILTER_OPTIONS),
         doc="the filter's options")

@@ -20,6 +20,7 @@ from poke_gym.envs.experiment import (
     result_observations,
     update_geometry,
 )
+from poke_gym.envs.reward import belief_score
 from poke_gym.envs.summary import OBS_BOUND, OBS_SIZE, Outcome, belief_vector
 from poke_gym.geometry import GeometryBounds
 from poke_gym.sim import PokeWorld, SimulationUnstable, object_from_mjcf
@@ -88,9 +89,12 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
     ## Rewards
 
     ``reward = info["reward_terms"]["width"] + info["reward_terms"]["geometry"]`` with
-    ``width`` the decrease of the summed width ratios (interval width over the prior's, 11
-    parameters) and ``geometry`` = ``geometry_weight`` times the decrease of
-    (outer - inner volume) over the outer volume at reset.
+    ``width`` the decrease of the belief's score and ``geometry`` = ``geometry_weight`` times
+    the decrease of (outer - inner volume) over the outer volume at reset. The score is set by
+    ``reward``: ``"width"`` (default) the sum of the width ratios (marginal interval width at
+    ``credal_level`` over the prior's width), ``"log_volume"`` the sum of their logarithms;
+    ``reward_parameters`` restricts or weights the parameters (default: all 11, weight 1;
+    :mod:`poke_gym.envs.reward`).
 
     ## Starting State
 
@@ -124,6 +128,8 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
     | `width_tolerance` | `0.05` | terminated when every width ratio is below |
     | `geometry_weight` | `1.0` | weight of the geometry reward term |
     | `credal_level` | `0.95` | level of the reported intervals (marginal; the reward's too) |
+    | `reward` | `'width'` | `"width"` (summed ratios) or `"log_volume"` (summed logs) |
+    | `reward_parameters` | `None` | parameters scored: None (all), names or {name: weight} |
     | `filter_options` | `{'hull_resolution': 12, 'profile_iterations': 0}` | the filter's options |
     | `experiment` | `ExperimentConfig()` | settings of the sensor-to-belief glue |
     | `render_mode` | `None` | `"rgb_array"` or None |
@@ -143,6 +149,8 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
         edges; the joint credal set's projections are ``info["joint_intervals"]``;
         ``info["observations"]`` holds the last experiment's observations; an experiment in
         which the object tumbles too fast for the fit window gives no observation (it raised);
+      - ``reward`` (``"width"``, the default, or ``"log_volume"``) and ``reward_parameters``
+        (a subset of the parameters, or weights) choose the width term's score;
       - initial version.
     """
 
@@ -189,7 +197,7 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
         self._steps = 0
         self._view_conflicts = 0
         self._outcome = Outcome(max_observations=glue.estimation.max_instants)
-        self._width = self.filter.total_width(cfg.credal_level)
+        self._width = self._belief_score()
         self._gap = self._geometry_gap()
         self._last_obs: tuple = ()
         info = self._info({"width": 0.0, "geometry": 0.0}, unstable=False)
@@ -230,7 +238,7 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
                 self._view_conflicts += 1
         self._outcome = self._outcome_of(result, obs_list, a)
         self._last_obs = tuple(obs_list)
-        width, gap = self.filter.total_width(cfg.credal_level), self._geometry_gap()
+        width, gap = self._belief_score(), self._geometry_gap()
         terms = {"width": float(self._width - width),
                  "geometry": float(cfg.geometry_weight * (self._gap - gap))}
         self._width, self._gap = width, gap
@@ -241,6 +249,13 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
         return self._obs(), reward, terminated, truncated, self._info(terms, unstable=False)
 
     # ------------------------------------------------------------------ pieces
+    def _belief_score(self) -> float:
+        """The score whose decrease is the ``width`` reward term (``reward``,
+        ``reward_parameters``; :func:`poke_gym.envs.reward.belief_score`)."""
+        cfg = self.config
+        return belief_score(self.filter.width_ratios(cfg.credal_level), cfg.reward,
+                            cfg.reward_parameters)
+
     def _new_viewpoint(self, rot: NDArray[np.float64]) -> bool:
         """Whether the camera's direction in the marker frame is new (> ``_VIEW_ANGLE``).
 
