@@ -4,7 +4,7 @@ Usage::
 
     python -m benchmarks.env_coverage --episodes 30 --experiments 20 --particles 256 \\
         [--seed 0] [--json OUT] [--workers 1] [--backend local|ray [--address ADDR]] \\
-        [--out DIR]
+        [--out DIR] [--filter-options JSON]
 
 Per episode: ``UnknownObjectPoke-v0`` on a random object (``reset(seed=seed + episode)``),
 ``--experiments`` uniformly random behaviours (drawn from a generator seeded the same way),
@@ -20,6 +20,7 @@ with ``--out DIR`` each finished episode is stored under ``DIR`` and a rerun res
 from __future__ import annotations
 
 import argparse
+import json
 import time
 from dataclasses import asdict, dataclass
 from typing import Any
@@ -37,18 +38,21 @@ WIDTH_MAX = 0.40
 
 
 def run_episode(seed: int, experiments: int, particles: int,
-                glue: dict[str, Any] | None = None) -> dict[str, Any]:
+                glue: dict[str, Any] | None = None,
+                filter_options: dict[str, Any] | None = None) -> dict[str, Any]:
     """One episode of random experiments; returns truth, final intervals, widths, flags.
 
-    ``glue`` overrides fields of :class:`poke_gym.envs.experiment.ExperimentConfig`.
+    ``glue`` overrides fields of :class:`poke_gym.envs.experiment.ExperimentConfig`;
+    ``filter_options`` are the env's ``filter_options`` (over its defaults).
     """
     import gymnasium
 
     import poke_gym  # noqa: F401  (registers the env)
     from poke_gym.envs.experiment import ExperimentConfig
 
+    extra = {} if not filter_options else {"filter_options": dict(filter_options)}
     env = gymnasium.make("UnknownObjectPoke-v0", n_particles=particles, budget=experiments,
-                         experiment=ExperimentConfig(**(glue or {})))
+                         experiment=ExperimentConfig(**(glue or {})), **extra)
     _, info = env.reset(seed=seed)
     rng = np.random.default_rng(seed)
     t0 = time.perf_counter()
@@ -77,18 +81,24 @@ class CoverageEpisode:
     experiments: int
     particles: int
     glue: tuple[tuple[str, Any], ...] = ()
+    filter_options: tuple[tuple[str, Any], ...] = ()
 
     @property
     def name(self) -> str:
         return f"s{self.seed}"
 
     def key(self) -> dict[str, Any]:
-        return {**asdict(self), "glue": dict(self.glue)}
+        """The stored episode's key (``filter_options`` only when set, so stores written
+        without them still resume)."""
+        key = {**asdict(self), "glue": dict(self.glue)}
+        options = key.pop("filter_options")
+        return {**key, "filter_options": dict(options)} if options else key
 
 
 def coverage_episode(spec: CoverageEpisode) -> list[dict[str, Any]]:
     """The runner's episode function: :func:`run_episode` as a one-row list."""
-    return [run_episode(spec.seed, spec.experiments, spec.particles, dict(spec.glue))]
+    return [run_episode(spec.seed, spec.experiments, spec.particles, dict(spec.glue),
+                        dict(spec.filter_options))]
 
 
 def _report(spec: CoverageEpisode, rows: list[dict[str, Any]]) -> None:
@@ -127,10 +137,13 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     p.add_argument("--tilt-max", type=float, default=None,
                    help="ExperimentConfig.tilt_max, rad (a large value disables the tilt drop)")
     p.add_argument("--guard", type=int, default=None, help="ExperimentConfig.guard, samples")
+    p.add_argument("--filter-options", type=json.loads, default={},
+                   help='the env\'s filter_options as JSON, e.g. \'{"diffusion_horizon": 24}\'')
     a = p.parse_args(argv)
     glue = {k: v for k, v in (("tilt_max", a.tilt_max), ("guard", a.guard)) if v is not None}
-    specs = [CoverageEpisode(a.seed + i, a.experiments, a.particles, tuple(sorted(glue.items())))
-             for i in range(a.episodes)]
+    options = tuple(sorted(a.filter_options.items()))
+    specs = [CoverageEpisode(a.seed + i, a.experiments, a.particles, tuple(sorted(glue.items())),
+                             options) for i in range(a.episodes)]
     runs = [rows[0] for rows in run_episodes(
         coverage_episode, specs, a.out, Backend.from_args(a),
         progress=not a.no_progress, desc="env_coverage", on_result=_report)]

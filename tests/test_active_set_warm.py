@@ -97,19 +97,21 @@ def test_filter_moves_give_the_same_bits_with_and_without_warm_starts(monkeypatc
     import poke_gym.belief.maintenance as maintenance_module
     from tests.test_filter import _run
 
-    real = maintenance_module.profile_log_lik_warm
+    real = maintenance_module.score_history
     calls = {"warm": 0}
 
-    def counted(*args, start=None, **kwargs):
-        calls["warm"] += start is not None and bool(np.any(start >= 0))
-        return real(*args, start=start, **kwargs)
+    def counted(*args, **kwargs):
+        calls["warm"] += bool(np.any(args[7] >= 0))  # the sets the moves pass
+        return real(*args, **kwargs)
 
-    def cold(*args, start=None, **kwargs):
-        return real(*args, start=None, **kwargs)
+    def cold(*args, **kwargs):
+        args = list(args)
+        args[7] = np.full_like(args[7], -1)  # an empty set is no guess: cold starts
+        return real(*args, **kwargs)
 
     runs = []
     for fn in (counted, cold):
-        monkeypatch.setattr(maintenance_module, "profile_log_lik_warm", fn)
+        monkeypatch.setattr(maintenance_module, "score_history", fn)
         _, obs, f = _run(41, 256, 6)
         for o in obs:
             f.update(o)

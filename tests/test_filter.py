@@ -589,7 +589,7 @@ def test_failure_inside_maintenance_leaves_belief_untouched(monkeypatch, fail_at
     before = _state_of(f)
     real = filter_module.compute_evidence  # what the update calls
     real_profile = maintenance_module.profile_log_lik  # what the recovery calls
-    real_warm = maintenance_module.profile_log_lik_warm  # what the moves call
+    real_warm = maintenance_module.score_history  # what the moves call
     calls = {"n": 0}
 
     def failing_with(fn):
@@ -602,7 +602,7 @@ def test_failure_inside_maintenance_leaves_belief_untouched(monkeypatch, fail_at
 
     monkeypatch.setattr(filter_module, "compute_evidence", failing_with(real))
     monkeypatch.setattr(maintenance_module, "profile_log_lik", failing_with(real_profile))
-    monkeypatch.setattr(maintenance_module, "profile_log_lik_warm", failing_with(real_warm))
+    monkeypatch.setattr(maintenance_module, "score_history", failing_with(real_warm))
     with pytest.raises(ValueError, match="injected"):
         f.update(obs[1])
     assert calls["n"] >= fail_at  # the failure did happen inside the maintenance
@@ -613,7 +613,7 @@ def test_failure_inside_maintenance_leaves_belief_untouched(monkeypatch, fail_at
     _assert_same_state(before, _state_of(f))
     monkeypatch.setattr(filter_module, "compute_evidence", real)
     monkeypatch.setattr(maintenance_module, "profile_log_lik", real_profile)
-    monkeypatch.setattr(maintenance_module, "profile_log_lik_warm", real_warm)
+    monkeypatch.setattr(maintenance_module, "score_history", real_warm)
     f.update(obs[1])  # and the belief still works afterwards
     assert len(f.history) == 2
 
@@ -769,7 +769,7 @@ def test_cached_intervals_follow_every_change_of_the_belief(tmp_path, monkeypatc
 
     with monkeypatch.context() as m:  # an update that fails inside its moves
         m.setattr(maintenance_module, "profile_log_lik", failing)
-        m.setattr(maintenance_module, "profile_log_lik_warm", failing)
+        m.setattr(maintenance_module, "score_history", failing)
         with pytest.raises(ValueError, match="injected"):
             f.update(obs[2])
     assert np.array_equal(f.interval_array(), kept)

@@ -118,21 +118,11 @@ def _chol_logdet(c, low):
     return total
 
 @njit(cache=True, error_model="numpy")
-def _gaussian_batch(mass, cb, ib, rot, pos, om, al, acc, force, contact, fcov, kcov, ccov,
-                    gravity, floor, mfcov, mkcov, model):
-    """Per particle: the Newton-Euler table wrench about its COM and its linearised
-    covariance (the formulas of ``implied_table_wrench``), plus the diagonal ``floor``,
-    and ``log det`` of that covariance by Cholesky. With ``model``, the model-error
-    covariances ``mfcov`` (3, 3) and ``mkcov`` (6, 6) are mapped the same way and added to
-    the returned covariance after the log-determinant (which stays the noise's). Returns
-    wrench (n, 6), cov (n, 6, 6), com (n, 3), logdet (n,), ok (n,) (False: not positive
-    definite)."""
+def _gaussian_into(mass, cb, ib, rot, pos, om, al, acc, force, contact, fcov, kcov, ccov,
+                   gravity, floor, mfcov, mkcov, model, wrench, cov, com, logdet, ok):
+    """The loop of :func:`_gaussian_batch` for one observation, into wrench (n, 6), cov
+    (n, 6, 6), com (n, 3), logdet (n,) and ok (n,)."""
     n = mass.shape[0]
-    wrench = np.empty((n, 6))
-    cov = np.empty((n, 6, 6))
-    com = np.empty((n, 3))
-    logdet = np.zeros(n)
-    ok = np.ones(n, dtype=np.bool_)
     sf = np.zeros((3, 3))  # skew(f): the contact point's noise, the same for all
     sf[0, 1], sf[0, 2], sf[1, 0] = -force[2], force[1], force[2]
     sf[1, 2], sf[2, 0], sf[2, 1] = -force[0], -force[1], force[0]
@@ -151,6 +141,46 @@ def _gaussian_batch(mass, cb, ib, rot, pos, om, al, acc, force, contact, fcov, k
             for a in range(6):
                 for b in range(6):
                     cov[k, a, b] += extra[a, b]
+
+
+@njit(cache=True, error_model="numpy")
+def _gaussian_batch(mass, cb, ib, rot, pos, om, al, acc, force, contact, fcov, kcov, ccov,
+                    gravity, floor, mfcov, mkcov, model):
+    """Per particle: the Newton-Euler table wrench about its COM and its linearised
+    covariance (the formulas of ``implied_table_wrench``), plus the diagonal ``floor``,
+    and ``log det`` of that covariance by Cholesky. With ``model``, the model-error
+    covariances ``mfcov`` (3, 3) and ``mkcov`` (6, 6) are mapped the same way and added to
+    the returned covariance after the log-determinant (which stays the noise's). Returns
+    wrench (n, 6), cov (n, 6, 6), com (n, 3), logdet (n,), ok (n,) (False: not positive
+    definite)."""
+    n = mass.shape[0]
+    wrench = np.empty((n, 6))
+    cov = np.empty((n, 6, 6))
+    com = np.empty((n, 3))
+    logdet = np.zeros(n)
+    ok = np.ones(n, dtype=np.bool_)
+    _gaussian_into(mass, cb, ib, rot, pos, om, al, acc, force, contact, fcov, kcov, ccov,
+                   gravity, floor, mfcov, mkcov, model, wrench, cov, com, logdet, ok)
+    return wrench, cov, com, logdet, ok
+
+
+@njit(cache=True, error_model="numpy")
+def _gaussian_stack(mass, cb, ib, rot, pos, om, al, acc, force, contact, fcov, kcov, ccov,
+                    gravity, floor, mfcov, mkcov, model):
+    """:func:`_gaussian_batch` of T observations at once, their inputs stacked along a first
+    axis (rot (T, 3, 3), ..., floor (T, 6), model (T,)); the same loop per observation, so
+    the same bits. Returns wrench (T, n, 6), cov (T, n, 6, 6), com (T, n, 3), logdet (T, n),
+    ok (T, n)."""
+    nt, n = rot.shape[0], mass.shape[0]
+    wrench = np.empty((nt, n, 6))
+    cov = np.empty((nt, n, 6, 6))
+    com = np.empty((nt, n, 3))
+    logdet = np.zeros((nt, n))
+    ok = np.ones((nt, n), dtype=np.bool_)
+    for t in range(nt):
+        _gaussian_into(mass, cb, ib, rot[t], pos[t], om[t], al[t], acc[t], force[t],
+                       contact[t], fcov[t], kcov[t], ccov[t], gravity, floor[t], mfcov[t],
+                       mkcov[t], model[t], wrench[t], cov[t], com[t], logdet[t], ok[t])
     return wrench, cov, com, logdet, ok
 
 

@@ -25,15 +25,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from poke_gym.belief.evidence import (
-    Evidence,
-    compute_evidence,
-    profile_log_lik,
-    profile_log_lik_warm,
-)
+from poke_gym.belief.evidence import Evidence, compute_evidence, profile_log_lik
+from poke_gym.belief.history_score import HistoryStack, score_history
 from poke_gym.belief.hull_generators import HullGenerators
 from poke_gym.belief.observation import Observation
-from poke_gym.belief.particles import Prior, inertia_matrix
+from poke_gym.belief.particles import Prior
 from poke_gym.belief.rules.base import UpdateRule
 from poke_gym.belief.smc import (
     RandomWalkKernel,
@@ -41,7 +37,6 @@ from poke_gym.belief.smc import (
     next_increment,
     systematic_resample,
 )
-from poke_gym.belief.wrench_gaussian import Gaussian, gaussian_parts
 
 __all__ = ["Maintenance"]
 
@@ -60,6 +55,8 @@ class Maintenance:
     _active : (n, T', 6) int16 warm-start active sets (T' <= T).
     _lp_cache : ``(z, log_prior, prior)`` for the current particles, or None.
     _history, _gens : the stored observations and their hull generators.
+    _stack : the history's inputs stacked for the moves' scoring (a cache, rebuilt when the
+        history is not the one it was built for; set on first use).
     _kernel : the random-walk kernel; _length : the prior's length scale (m).
     _stats : scalar diagnostics of the last update.
     """
@@ -76,6 +73,7 @@ class Maintenance:
     _lp_cache: tuple[NDArray[np.float64], NDArray[np.float64], Prior] | None
     _history: list[Observation]
     _gens: list[HullGenerators]
+    _stack: HistoryStack
     _kernel: RandomWalkKernel
     _length: float
     _stats: dict[str, float]
@@ -236,33 +234,24 @@ class Maintenance:
         a proposal is dropped as soon as that bound falls to its threshold (it would be
         rejected anyway). Returns ``(per (k, T), alive (k,))``; rows with ``alive`` are
         complete. ``sets`` (k, T, 6), if given, holds warm-start active sets for the solves
-        (:func:`~poke_gym.belief.evidence.profile_log_lik_warm`) and receives, in place, the
-        final sets of every solve done here (the others are left as they were).
+        and receives, in place, the final sets of every solve done here (the others are left
+        as they were); without it the solves start cold. One compiled call per sweep
+        (:func:`~poke_gym.belief.history_score.score_history`, the history's inputs stacked
+        once and kept in ``_stack``).
         """
         k, n_obs = zv.shape[0], len(self._history)
-        inertia = inertia_matrix(zv)
-        gauss = gaussian_parts(self._history, zv, *self._ev_args(), inertia=inertia)
-        per = np.column_stack([g.log_norm for g in gauss]) if n_obs else np.zeros((k, 0))
-        bound = per @ w
-        alive = bound > thr
-        for t in order:
-            rows = np.flatnonzero(alive)
-            if rows.size == 0:
-                break
-            g = gauss[t]
-            sub = g if rows.size == k else Gaussian(  # (all alive: no copies)
-                wrench=g.wrench[rows], cov=g.cov[rows], com=g.com[rows],
-                log_norm=g.log_norm[rows])
-            start = None if sets is None else sets[rows, t]
-            loglik, d2, act = profile_log_lik_warm(self._history[t], zv[rows], *self._ev_args(),
-                                                   generators=self._gens[t], gaussian=sub,
-                                                   start=start)
-            if sets is not None:
-                sets[rows, t] = act
-            per[rows, t] = loglik
-            bound[rows] -= 0.5 * w[t] * d2
-            alive[rows] = bound[rows] > thr[rows]
-        return per, alive
+        if n_obs == 0:
+            per = np.zeros((k, 0))
+            return per, per @ w > thr
+        if sets is None:  # cold starts (an empty set is no guess)
+            sets = np.full((k, n_obs, 6), -1, dtype=np.int16)
+        jitter, length = self._ev_args()
+        stack = getattr(self, "_stack", None)
+        stack = (HistoryStack.of(self._history, self._gens, jitter, length) if stack is None
+                 else stack.updated(self._history, self._gens, jitter, length))
+        self._stack = stack
+        return score_history(stack, self._history, self._gens, zv, thr, w, order, sets,
+                             jitter, length)
 
     def _refresh_rule(self, mask: NDArray[np.bool_]) -> None:
         """Rebuild the evidence rule's state of the particles in ``mask`` (moved) from the

@@ -8,6 +8,8 @@ fallbacks). Below them:
 - :mod:`~poke_gym.belief.nearest.simplex_jit`, :mod:`~poke_gym.belief.nearest.cone_jit`: the
   compiled Wolfe and Lawson-Hanson solvers (the cone one also holds the filter's fused kernel);
 - :mod:`~poke_gym.belief.nearest.linalg_jit`: the compiled dense kernels they share;
+- :mod:`~poke_gym.belief.nearest.history_jit`: the filter's moves scored against a whole
+  stored history in one compiled call (it drives the cone solver's fused kernel);
 - :mod:`~poke_gym.belief.nearest.qp_fallback`: piqp and scipy's NNLS for the cases the
   active sets do not certify.
 
@@ -27,6 +29,7 @@ from pathlib import Path
 _KERNEL_CALLS: dict[str, tuple[str, ...]] = {
     "simplex_jit.py": ("linalg_jit.py",),
     "cone_jit.py": ("linalg_jit.py",),
+    "history_jit.py": ("linalg_jit.py", "cone_jit.py"),
 }
 """Compiled-kernel file -> the kernel files whose functions it calls (tests check it)."""
 
