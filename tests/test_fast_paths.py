@@ -17,6 +17,7 @@ from poke_gym.belief.observation import Observation
 from poke_gym.belief.particles import Prior, inertia_matrix
 from poke_gym.estimation.kinematics import fit_filters
 from poke_gym.sim.behaviours import Motion, Ray, _approach, _move, _push, push_steps
+from poke_gym.sim.recorder import Recorder
 
 
 def _spd(rng: np.random.Generator, n: int, scale: float) -> np.ndarray:
@@ -214,11 +215,19 @@ def test_fit_filters_shared_between_equal_windows_are_the_per_instant_ones(regul
 
 
 class _FakeRecorder:
-    """Logs the commanded targets; the tip follows the target with a lag (deterministic)."""
+    """Logs the commanded targets; the tip follows the target with a lag (deterministic).
+    The commanding methods are the real Recorder's, over a fake step (``_advance``) and an
+    unbounded actuator range."""
+
+    step, step_to, run, run_until_force, clip, hold = (
+        Recorder.step, Recorder.step_to, Recorder.run, Recorder.run_until_force,
+        Recorder.clip, Recorder.hold)
 
     def __init__(self, start: np.ndarray, contact_after: int | None = None) -> None:
         self.data = type("D", (), {})()
-        self.data.ctrl = start.copy()
+        self.data.ctrl = self._ctrl = start.copy()
+        self._lo, self._hi = np.full(3, -np.inf), np.full(3, np.inf)
+        self._lo_f, self._hi_f = self._lo.tolist(), self._hi.tolist()
         self._tip = start.copy()
         self.targets: list[np.ndarray] = []
         self.contact_after = contact_after
@@ -230,10 +239,10 @@ class _FakeRecorder:
     def tip(self) -> np.ndarray:
         return self._tip.copy()
 
-    def step(self, target: np.ndarray) -> tuple[np.ndarray, bool]:
-        self.targets.append(np.array(target, dtype=np.float64))
-        self.data.ctrl[:] = target
-        self._tip += 0.7 * (np.asarray(target) - self._tip)
+    def _advance(self) -> tuple[np.ndarray, bool]:
+        target = self._ctrl.copy()
+        self.targets.append(target)
+        self._tip += 0.7 * (target - self._tip)
         hit = self.contact_after is not None and len(self.targets) > self.contact_after
         return (np.array([0.0, 0.0, 5.0]) if hit else np.zeros(3)), hit
 

@@ -101,25 +101,29 @@ def _contact_oracle(model, data, tip_geom, object_geoms):
     return total, (np.asarray(pts) * w[:, None]).sum(axis=0) / w.sum()
 
 
-def test_recorder_log_matches_a_step_by_step_reading_of_the_simulation():
+@pytest.mark.parametrize("family", [None, "composite"])
+def test_recorder_log_matches_a_step_by_step_reading_of_the_simulation(family):
     """The buffered log and its once-per-behaviour derived arrays (world-frame omega and
     alpha, the tip force and contact point) equal what a step-by-step reading of MuJoCo's
-    state gives, bit for bit, through a slide (contact made and broken)."""
+    state gives, bit for bit, through a slide (contact made and broken); on a box and on an
+    object of several parts (the recorder's distance test skips no contact)."""
     from poke_gym.sim.behaviours import execute, plan_ray
     from poke_gym.sim.shapes import quat_to_mat
 
-    world = PokeWorld(calibration_box(0.5), np.random.default_rng(3))
+    obj = calibration_box(0.5) if family is None else random_object(
+        np.random.default_rng(5), family)
+    world = PokeWorld(obj, np.random.default_rng(3))
     m, d, ix = world.model, world.data, world.index
     rec = Recorder(m, d, ix, where="oracle")
     want: dict[str, list] = {k: [] for k in ("omega", "alpha", "force", "point", "tip")}
     touched = [0]
-    step = rec.step
+    advance = rec._advance  # every step of step, step_to, run and hold goes through it
 
-    def reading_step(target):
+    def reading_step():
         q = d.qpos[ix.obj_qpos + 3:ix.obj_qpos + 7].copy()
         omega = quat_to_mat(q) @ d.qvel[ix.obj_dof + 3:ix.obj_dof + 6]
         tip = d.qpos[ix.tip_qpos].copy()
-        force, contact = step(target)
+        force, contact = advance()
         f_want, p_want = _contact_oracle(m, d, ix.tip_geom, ix.geoms)
         assert np.array_equal(force, f_want) and contact == (p_want is not None)
         touched[0] += contact
@@ -130,7 +134,7 @@ def test_recorder_log_matches_a_step_by_step_reading_of_the_simulation():
         want["tip"].append(tip)
         return force, contact
 
-    rec.step = reading_step
+    rec._advance = reading_step
     b = world.behaviours[1]  # a slide
     ray = plan_ray(b, world.silhouette(), world.config.tip_radius, world.motion)
     lead = 1.05 * world.config.f_max / world.config.kp

@@ -309,8 +309,7 @@ def _move(rec: Recorder, goal: NDArray[np.float64], speed: float, dt: float,
     dist = float(np.linalg.norm(goal - start))
     n = max(1, int(np.ceil(dist / (speed * dt))))
     ks = np.arange(1, n + 1, dtype=np.float64)[:, None]
-    for target in start + (goal - start) * ks / n:
-        rec.step(target)
+    rec.run(rec.clip(start + (goal - start) * ks / n))
     from math import sqrt  # (here: the module's imports are not this loop's to change)
 
     for _ in range(int(max_extra / dt)):
@@ -328,11 +327,8 @@ def _approach(rec: Recorder, ray: Ray, speed: float, dt: float, detect: float
     per element)."""
     n = int(np.ceil(ray.reach / (speed * dt)))
     ks = np.arange(1, n + 1, dtype=np.float64)[:, None]
-    for target in ray.start + (ray.direction * speed * dt) * ks:
-        force, contact = rec.step(target)
-        if contact and np.linalg.norm(force) > detect:
-            return rec.tip()
-    return None
+    hit = rec.run_until_force(rec.clip(ray.start + (ray.direction * speed * dt) * ks), detect)
+    return rec.tip() if hit else None
 
 
 def _push(rec: Recorder, ray: Ray, steps: NDArray[np.float64], lead: float) -> None:
@@ -340,16 +336,22 @@ def _push(rec: Recorder, ray: Ray, steps: NDArray[np.float64], lead: float) -> N
     ``lead`` ahead.
 
     The advances ``direction * step`` are formed at once (the same products as one at a
-    time); the tip is read through the recorder's live view."""
+    time); the loop runs in Python floats with the operations of the vector form (the lead
+    ``(target - tip) . direction`` summed in index order, as numpy's dot of 3-vectors does),
+    the tip read through the recorder's live view."""
     direction = ray.direction
     advances = direction[None, :] * np.asarray(steps, dtype=np.float64)[:, None]
-    target = rec.tip()
-    for advance in advances:
-        target = target + advance
-        ahead = float((target - rec.tip_view) @ direction)
+    d0, d1, d2 = direction.tolist()
+    t0, t1, t2 = rec.tip().tolist()
+    tip = rec.tip_view
+    for a0, a1, a2 in advances.tolist():
+        t0, t1, t2 = t0 + a0, t1 + a1, t2 + a2
+        p0, p1, p2 = tip.tolist()
+        ahead = ((t0 - p0) * d0 + (t1 - p1) * d1) + (t2 - p2) * d2
         if ahead > lead:
-            target = target - direction * (ahead - lead)
-        rec.step(target)
+            back = ahead - lead
+            t0, t1, t2 = t0 - d0 * back, t1 - d1 * back, t2 - d2 * back
+        rec.step_to(t0, t1, t2)
 
 
 def _excite(rec: Recorder, b: Behaviour, ray: Ray, motion: Motion, dt: float, lead: float
@@ -400,12 +402,13 @@ def execute(rec: Recorder, b: Behaviour, ray: Ray, motion: Motion, dt: float, le
         elif b.kind in PUSH_KINDS:
             _excite(rec, b, ray, motion, dt, lead)
         else:
-            for _ in range(int(motion.hold_time / dt)):
-                rec.step(hit)
+            hold = int(motion.hold_time / dt)
+            if hold > 0:  # the first step commands the contact point, the rest keep it
+                rec.run(rec.clip(hit[None, :]))
+                rec.hold(hold - 1)
     back = rec.tip() - ray.direction * motion.clearance
     _move(rec, back, motion.retreat_speed, dt, max_extra=0.3)
     _move(rec, np.array([back[0], back[1], ray.safe_z]), motion.retreat_speed, dt,
           max_extra=0.3)
-    for _ in range(int(motion.settle_time / dt)):
-        rec.step(rec.data.ctrl.copy())
+    rec.hold(int(motion.settle_time / dt))
     return hit is not None

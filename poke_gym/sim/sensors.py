@@ -148,8 +148,22 @@ def tip_contact(model: mujoco.MjModel, data: mujoco.MjData, tip_geom: int,
     # unaligned offset only sends the step on to the exact test below)
     if pairs.dtype == np.int32 and _int32_bytes(tip_geom) not in pairs.tobytes():
         return total, None
+    return contact_force(model, data, tip_geom, object_mask)
+
+
+def contact_force(model: mujoco.MjModel, data: mujoco.MjData, tip_geom: int,
+                  object_mask: NDArray[np.bool_]
+                  ) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
+    """:func:`tip_contact` after its first tests (some contact exists): the sum over the
+    tip-object contacts, in contact order, and their mean point.
+
+    Each contact's world force is its frame's transpose times ``mj_contactForce``'s normal
+    and tangential parts, summed term by term in index order (the bits of the (3, 3) @ (3,)
+    product numpy forms for it); the contact arrays are read once for all contacts.
+    """
+    c = data.contact
     hits = []  # tip-object contacts, in contact order (a few contacts: plain Python)
-    for i, (g1, g2) in enumerate(pairs.tolist()):
+    for i, (g1, g2) in enumerate(c.geom.tolist()):
         if g1 == tip_geom:
             other = g2
         elif g2 == tip_geom:
@@ -157,21 +171,31 @@ def tip_contact(model: mujoco.MjModel, data: mujoco.MjData, tip_geom: int,
         else:
             continue
         if object_mask[other]:
-            hits.append(i)
+            hits.append((i, g1 == tip_geom))
     if not hits:
-        return total, None
+        return np.zeros(3), None
+    frames, positions = c.frame, c.pos
+    tx = ty = tz = 0.0
     pts = []
     weights = []
     out = np.zeros(6)
-    for i in hits:
-        con = data.contact[i]
+    for i, on_tip in hits:
         mujoco.mj_contactForce(model, data, i, out)
         # Contact frame rows: normal (from geom1 to geom2), then tangents; force acts on geom2.
-        f = con.frame.reshape(3, 3).T @ out[:3]
-        total += f if int(con.geom1) == tip_geom else -f
-        pts.append(con.pos.copy())
-        weights.append(max(out[0], 1e-12))
+        r = frames[i].tolist()
+        f0, f1, f2 = out[:3].tolist()
+        fx = (r[0] * f0 + r[3] * f1) + r[6] * f2
+        fy = (r[1] * f0 + r[4] * f1) + r[7] * f2
+        fz = (r[2] * f0 + r[5] * f1) + r[8] * f2
+        if on_tip:
+            tx, ty, tz = tx + fx, ty + fy, tz + fz
+        else:
+            tx, ty, tz = tx + -fx, ty + -fy, tz + -fz
+        pts.append(positions[i].tolist())
+        weights.append(max(float(out[0]), 1e-12))
+    total = np.array([tx, ty, tz])
     if len(hits) == 1:  # the same operations as the weighted mean below, for one point
-        return total, pts[0] * weights[0] / weights[0]
+        w0 = weights[0]
+        return total, np.array([x * w0 / w0 for x in pts[0]])
     w = np.asarray(weights)
     return total, (np.asarray(pts) * w[:, None]).sum(axis=0) / w.sum()
