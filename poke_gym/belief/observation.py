@@ -27,16 +27,21 @@ def _vec(name: str, x: object, shape: tuple[int, ...]) -> NDArray[np.float64]:
     a = np.array(x, dtype=np.float64)  # a copy: the record never aliases caller memory
     if a.shape != shape:
         raise ValueError(f"Observation.{name}: expected shape {shape}, got {a.shape}")
-    if not np.all(np.isfinite(a)):
+    if not np.isfinite(a).all():
         raise ValueError(f"Observation.{name}: contains NaN or inf")
     return a
 
 
 def _cov(name: str, x: object, n: int) -> NDArray[np.float64]:
     c = _vec(name, x, (n, n))
-    if not np.allclose(c, c.T, rtol=1e-9, atol=1e-12):
+    mag = np.abs(c)
+    # np.allclose(c, c.T, rtol=1e-9, atol=1e-12) for finite c, without its wrappers
+    if not (np.abs(c - c.T) <= 1e-12 + 1e-9 * mag.T).all():
         raise ValueError(f"Observation.{name}: covariance is not symmetric")
-    if np.linalg.eigvalsh(c).min() < -1e-12 * max(1.0, float(np.abs(c).max())):
+    diag = np.diagonal(c)
+    # a diagonal matrix's eigenvalues are its diagonal (zero, a floor, per-axis noise)
+    low = diag.min() if not (c - np.diag(diag)).any() else np.linalg.eigvalsh(c).min()
+    if low < -1e-12 * max(1.0, float(mag.max())):
         raise ValueError(f"Observation.{name}: covariance is not positive semi-definite")
     return c
 

@@ -89,6 +89,28 @@ def _rotations(rotations: ArrayLike, n: int) -> NDArray[np.float64]:
     return r
 
 
+def _checked(times: ArrayLike, half_window: int, degree: int
+             ) -> tuple[NDArray[np.float64], int]:
+    """The times as an array and the window's length, after the checks of
+    :func:`fit_filters`."""
+    t = np.asarray(times, dtype=np.float64)
+    if t.ndim != 1 or not np.all(np.isfinite(t)):
+        raise ValueError("estimate_kinematics: times must be a finite 1-D array")
+    if np.any(np.diff(t) <= 0):
+        raise ValueError("estimate_kinematics: times must be strictly increasing")
+    if degree not in (2, 3):
+        raise ValueError(f"estimate_kinematics: degree must be 2 or 3, got {degree}")
+    w = 2 * int(half_window) + 1
+    if w < degree + 2:
+        raise ValueError(
+            f"estimate_kinematics: half_window {half_window} too small for degree {degree} "
+            f"(need at least {degree + 2} samples per window)")
+    if t.shape[0] < w:
+        raise ValueError(f"estimate_kinematics: {t.shape[0]} samples, fewer than the "
+                         f"window's {w}")
+    return t, w
+
+
 def fit_filters(
     times: ArrayLike, half_window: int, degree: int
 ) -> tuple[NDArray[np.int64], NDArray[np.float64]]:
@@ -113,21 +135,8 @@ def fit_filters(
         If the times are not finite and strictly increasing, the degree is not 2 or 3, or the
         record is shorter than a window.
     """
-    t = np.asarray(times, dtype=np.float64)
-    if t.ndim != 1 or not np.all(np.isfinite(t)):
-        raise ValueError("estimate_kinematics: times must be a finite 1-D array")
-    if np.any(np.diff(t) <= 0):
-        raise ValueError("estimate_kinematics: times must be strictly increasing")
-    if degree not in (2, 3):
-        raise ValueError(f"estimate_kinematics: degree must be 2 or 3, got {degree}")
-    w = 2 * int(half_window) + 1
-    if w < degree + 2:
-        raise ValueError(
-            f"estimate_kinematics: half_window {half_window} too small for degree {degree} "
-            f"(need at least {degree + 2} samples per window)")
+    t, w = _checked(times, half_window, degree)
     n = t.shape[0]
-    if n < w:
-        raise ValueError(f"estimate_kinematics: {n} samples, fewer than the window's {w}")
     start = np.clip(np.arange(n) - half_window, 0, n - w)
     idx = start[:, None] + np.arange(w)[None, :]
     dt = t[idx] - t[:, None]
@@ -145,6 +154,28 @@ def fit_filters(
         [pinv[:, 0, :], pinv[:, 1, :] / scale[:, None],
          2.0 * pinv[:, 2, :] / scale[:, None] ** 2], axis=1)
     return idx, filters
+
+
+def window_filter(times: ArrayLike, at: int, degree: int) -> NDArray[np.float64]:
+    """Row ``at`` of ``fit_filters(times, (len(times) - 1) // 2, degree)[1]`` for a record
+    of one window (``2 h + 1`` samples, each instant's fit on all of them): (3, W), the
+    same bits (the same operations on that row; the pseudo-inverse of one matrix).
+
+    Parameters
+    ----------
+    times : (W,) strictly increasing time stamps of the window, s (W odd, >= degree + 2).
+    at : the instant, 0 <= at < W.
+    degree : polynomial degree, 2 or 3.
+    """
+    n = np.shape(times)[0]
+    if n % 2 != 1 or not 0 <= at < n:
+        raise ValueError(f"window_filter: need an odd window and 0 <= at < {n}, got {n}, {at}")
+    t, _ = _checked(times, (n - 1) // 2, degree)
+    dt = t - t[at]
+    scale = np.abs(dt).max()
+    x = dt / scale
+    pinv = np.linalg.pinv((x[:, None] ** np.arange(degree + 1)[None, :])[None])[0]
+    return np.stack([pinv[0], pinv[1] / scale, 2.0 * pinv[2] / scale ** 2])
 
 
 def _rotation_fit(
@@ -231,9 +262,8 @@ def estimate_kinematics(
             cov[:, ia:ia + 3, ib:ib + 3] = g[:, a_, b_, None, None] * sig_p
     # Rotations: world-frame perturbation covariance per sample, through the log map.
     sig_e = np.diag(sr**2)
-    if rotation_noise_frame == "body":
-        rw = rot[idx]
-        sig_e = rw @ sig_e @ np.swapaxes(rw, -1, -2)  # (T, W, 3, 3)
+    if rotation_noise_frame == "body":  # per sample, then per window (the same products)
+        sig_e = (rot @ sig_e @ np.swapaxes(rot, -1, -2))[idx]  # (T, W, 3, 3)
     jinv = left_jacobian_inverse(r)  # (T, W, 3, 3)
     sig_r = jinv @ sig_e @ np.swapaxes(jinv, -1, -2)
     for a_, ia in enumerate((3, 9)):

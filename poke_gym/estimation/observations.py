@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from poke_gym.belief.observation import MOTION_CASES, Observation
-from poke_gym.estimation.kinematics import Kinematics, fit_filters
+from poke_gym.estimation.kinematics import Kinematics, window_filter
 
 
 def _per_instant(name: str, x: ArrayLike, n: int, shape: tuple[int, ...]) -> NDArray[np.float64]:
@@ -50,11 +50,18 @@ def instant_scores(
     (T,) ``hypot(force SNR, acceleration SNR)``, each SNR the Mahalanobis norm of the signal
     (force; (acceleration, alpha)) under its covariance (pseudo-inverse where singular).
     """
+    return _scores_at(kin, forces, force_cov, np.arange(len(kin.times)))
+
+
+def _scores_at(kin: Kinematics, forces: ArrayLike, force_cov: ArrayLike,
+               at: NDArray[np.int64]) -> NDArray[np.float64]:
+    """:func:`instant_scores` of the instants ``at`` (k,) alone: (k,), row by row the same
+    numbers (each row's pseudo-inverse and quadratic form is computed on its own)."""
     n = len(kin.times)
-    f = _per_instant("instant_scores: forces", forces, n, (3,))
-    fc = _per_instant("instant_scores: force_cov", force_cov, n, (3, 3))
-    acc = np.concatenate([kin.acceleration, kin.alpha], axis=1)
-    return np.hypot(_snr(f, fc), _snr(acc, kin.accel_cov))
+    f = _per_instant("instant_scores: forces", forces, n, (3,))[at]
+    fc = _per_instant("instant_scores: force_cov", force_cov, n, (3, 3))[at]
+    acc = np.concatenate([kin.acceleration[at], kin.alpha[at]], axis=1)
+    return np.hypot(_snr(f, fc), _snr(acc, kin.accel_cov[at]))
 
 
 def select_instants(
@@ -98,8 +105,9 @@ def select_instants(
     contact = np.ones(n, bool) if in_contact is None else np.asarray(in_contact, dtype=bool)
     if contact.shape != (n,):
         raise ValueError(f"select_instants: in_contact must have shape ({n},)")
-    score = instant_scores(kin, forces, force_cov)
     eligible = [i for i in range(n) if labels[i] is not None and contact[i] and kin.interior[i]]
+    score = np.zeros(n)  # the eligible instants' (instant_scores, only where it is read)
+    score[eligible] = _scores_at(kin, forces, force_cov, np.asarray(eligible, dtype=np.int64))
     eligible.sort(key=lambda i: (-score[i], i))
     used = np.zeros(n, dtype=bool)  # samples inside a chosen window
     chosen: list[int] = []
@@ -201,9 +209,7 @@ def _smoothed_force(
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Polynomial-fit value of the force at instant i over its window, and its covariance."""
     lo, hi = kin.window[i]
-    w = hi - lo
-    _, filt = fit_filters(kin.times[lo:hi], (w - 1) // 2, 2)  # quadratic: the whole window
-    h0 = filt[i - lo, 0]
+    h0 = window_filter(kin.times[lo:hi], i - lo, 2)[0]  # quadratic: the whole window
     force = h0 @ f[lo:hi]
     cov = np.einsum("w,wij->ij", h0**2, fc[lo:hi])
     return force, 0.5 * (cov + cov.T)
@@ -253,10 +259,9 @@ def _matched_force(
     """The force averaged like the acceleration at instant i, and its covariance."""
     lo, hi = kin.window[i]
     times = kin.times[lo:hi]
-    w = hi - lo
     # the same local fit as the kinematics' (window [lo, hi), evaluated at instant i)
-    _, filt = fit_filters(times, (w - 1) // 2, kin.degree)
-    weights = matched_weights(times, filt[i - lo, 2], float(kin.times[i]))
+    weights = matched_weights(times, window_filter(times, i - lo, kin.degree)[2],
+                              float(kin.times[i]))
     force = weights @ f[lo:hi]
     cov = np.einsum("w,wij->ij", weights ** 2, fc[lo:hi])
     return force, 0.5 * (cov + cov.T)
