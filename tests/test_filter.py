@@ -408,6 +408,39 @@ def test_maintained_log_likelihoods_equal_a_fresh_history_pass():
     np.testing.assert_allclose(f.log_lik, fresh, rtol=1e-12, atol=1e-9)
 
 
+def _fresh_log_lik(f: BoundedParticleFilter) -> np.ndarray:
+    """Each particle's log-likelihood summed afresh over the filter's history."""
+    fresh = np.zeros(f.n_particles)
+    z = f.coordinates
+    for t, o in enumerate(f.history):
+        fresh += compute_evidence(o, z, t, f.options["jitter"], f._length).log_lik_max
+    return fresh
+
+
+def test_diffusion_horizon_moves_a_random_share_and_keeps_the_history_sums():
+    """With more observations than ``diffusion_horizon`` a diffusion sweep moves
+    ceil(n h / T) particles and leaves the others as they were; the maintained
+    log-likelihoods stay each particle's own history sum. Off (inf) by default."""
+    _, obs, f = _run(41, 64, 6, diffusion_horizon=3)
+    assert BoundedParticleFilter(f.prior, 32, rng=np.random.default_rng(0))._diffused() is None
+    for o in obs[:3]:
+        f.update(o)
+    assert f._diffused() is None  # T = h: every particle
+    for o in obs[3:]:
+        f.update(o)
+    np.testing.assert_allclose(f.log_lik, _fresh_log_lik(f), rtol=1e-12, atol=1e-9)
+    chosen = f._diffused()
+    assert chosen is not None and chosen.sum() == int(np.ceil(64 * 3 / len(obs)))
+    z0 = f.coordinates
+    f._move(np.ones(len(obs)), chosen)
+    assert np.array_equal(f.coordinates[~chosen], z0[~chosen])
+    np.testing.assert_allclose(f.log_lik, _fresh_log_lik(f), rtol=1e-12, atol=1e-9)
+    for bad in (0, -1.0, True, float("nan")):
+        with pytest.raises(ValueError, match="diffusion_horizon"):
+            BoundedParticleFilter(f.prior, 32, rng=np.random.default_rng(0),
+                                  diffusion_horizon=bad)
+
+
 def test_early_rejection_is_exact():
     _, obs, f = _run(42, 64, 4)
     for o in obs:

@@ -72,3 +72,30 @@ def test_de_partners_exclude_the_particle_and_each_other():
         assert np.array_equal(seen_a, off_diag) and np.array_equal(seen_b, off_diag)
     with pytest.raises(ValueError, match="3 particles"):
         de_partners(2, rng)
+
+
+def test_partial_sweeps_move_only_the_active_particles_and_keep_the_target():
+    """A sweep restricted to a random subset (drawn independently of the values) leaves the
+    others untouched, reports the subset's acceptance, and still leaves the target invariant
+    (Monte Carlo oracle as above)."""
+    rng = np.random.default_rng(32)
+    mean, sd = np.array([0.3, -0.2]), np.array([0.5, 0.2])
+
+    def log_t(z):
+        return -0.5 * np.sum(((z - mean) / sd) ** 2, axis=1)
+
+    z = mean + sd * rng.normal(size=(4000, 2))
+    kern = RandomWalkKernel(scale=1.0, floor=np.full(2, 1e-3))
+    t = log_t(z)
+    for _ in range(60):
+        active = np.zeros(4000, dtype=bool)
+        active[rng.choice(4000, 1000, replace=False)] = True
+        z_new, t, acc, _ = kern.sweep(z, t, lambda zz, thr: log_t(zz),
+                                      lambda zz, a=active: np.all(np.abs(zz) < 5.0, axis=1) & a,
+                                      rng, active=active)
+        assert np.array_equal(z_new[~active], z[~active]) and not np.any(acc[~active])
+        assert kern.last_acceptance == pytest.approx(acc[active].mean())
+        assert np.mean(np.any(z_new[active] != z[active], axis=1)) > 0.05
+        z = z_new
+    np.testing.assert_allclose(z.mean(axis=0), mean, atol=0.05)
+    np.testing.assert_allclose(z.std(axis=0), sd, rtol=0.08)

@@ -127,7 +127,7 @@ class Maintenance:
             moves += self._moves(w0 + beta * dw, acc)
         if moves == 0 and self.options["always_move"] and int(self.options["n_moves"]) > 0:
             for _ in range(int(self.options["n_moves"])):  # diffuse: weights stayed healthy
-                acc.append(self._move(w1))
+                acc.append(self._move(w1, self._diffused()))
                 moves += 1
         self._stats.update(stages=float(stages), moves=float(moves),
                            acceptance=float(np.mean(acc)) if acc else float("nan"))
@@ -173,19 +173,35 @@ class Maintenance:
             self._lp_cache = cached
         return cached[1]
 
-    def _move(self, w: NDArray[np.float64]) -> float:
+    def _diffused(self) -> NDArray[np.bool_] | None:
+        """The particles a diffusion sweep moves: every one (None) while the history holds
+        at most ``diffusion_horizon`` observations, else ``ceil(n h / T)`` of them drawn at
+        random (without replacement): a sweep then scores about ``n h`` particle-observation
+        pairs whatever the history's length T. Which particles move is chosen independently
+        of their values, so each moved one still takes a Metropolis step that leaves the
+        target invariant."""
+        h, t = float(self.options["diffusion_horizon"]), len(self._history)
+        if not np.isfinite(h) or t <= h:
+            return None
+        chosen = np.zeros(self._n, dtype=bool)
+        chosen[self.rng.choice(self._n, int(np.ceil(self._n * h / t)), replace=False)] = True
+        return chosen
+
+    def _move(self, w: NDArray[np.float64], active: NDArray[np.bool_] | None = None) -> float:
         """One Metropolis sweep targeting ``prior * exp(per_obs @ w)``; returns the rate.
 
         Each proposal's solves start from its parent's last active sets; a particle keeps
         the sets of its accepted proposal (or of a rejected one at an observation where it
-        had none)."""
+        had none). ``active`` (n,) bool: only these particles propose (None: all); the rate
+        is theirs."""
         cache: dict[str, NDArray[Any]] = {}
         spread = np.std(self._per_obs, axis=0) * w
         order = np.argsort(-spread, kind="stable")  # most discriminating observations first
         warm = self._warm_sets()
 
         def inside(zv: NDArray[np.float64]) -> NDArray[np.bool_]:
-            cache["valid"] = self.prior.contains(zv)
+            valid = self.prior.contains(zv)
+            cache["valid"] = valid if active is None else valid & active
             return cache["valid"]
 
         def score(zv: NDArray[np.float64], thr: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -200,7 +216,7 @@ class Maintenance:
         old_prior = self._log_prior()
         current = self._per_obs @ w + old_prior
         z_new, _, accepted, valid = self._kernel.sweep(
-            self._z, current, score, inside, self.rng
+            self._z, current, score, inside, self.rng, active=active
         )
         pos = np.cumsum(valid) - 1  # row of each valid proposal in the cache
         if np.any(valid):
@@ -221,7 +237,7 @@ class Maintenance:
             self._lp_cache = (z_new, log_prior, self.prior)
             if self._rule.needs_evidence:
                 self._refresh_rule(accepted)
-        return float(np.mean(accepted))
+        return float(np.mean(accepted if active is None else accepted[active]))
 
     def _score(
         self, zv: NDArray[np.float64], thr: NDArray[np.float64], w: NDArray[np.float64],

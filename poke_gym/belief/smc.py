@@ -183,6 +183,7 @@ class RandomWalkKernel:
         score: ScoreFn,
         inside: Callable[[NDArray[np.float64]], NDArray[np.bool_]],
         rng: np.random.Generator,
+        active: NDArray[np.bool_] | None = None,
     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_]]:
         """One Metropolis sweep over all particles.
 
@@ -191,8 +192,13 @@ class RandomWalkKernel:
         z : (n, d) current particles.
         log_target : (n,) their log target values.
         score : evaluates the log target of proposals (see ``ScoreFn``).
-        inside : prior support test, (n, d) -> (n,) bool.
-        rng : the random generator (normals then uniforms, fixed order).
+        inside : prior support test, (n, d) -> (n,) bool (False also for a particle that is
+            not to move this sweep).
+        rng : the random generator (normals then uniforms, fixed order, for every particle
+            whether it moves or not).
+        active : (n,) bool, the particles that move this sweep (``inside`` refuses the
+            others' proposals); the acceptance rate and the scale's adaptation are theirs.
+            None: all.
 
         Returns
         -------
@@ -220,7 +226,7 @@ class RandomWalkKernel:
         accept = valid & np.isfinite(new_t) & (new_t > threshold)
         z_new = np.where(accept[:, None], prop, z)
         t_new = np.where(accept, new_t, log_target)
-        rate = float(np.mean(accept))
+        rate = float(np.mean(accept if active is None else accept[active]))
         self.last_acceptance = rate
         # Robbins-Monro style adaptation of the scale (bounded steps).
         self.scale = float(np.clip(self.scale * np.exp(rate - self.target_acceptance), 1e-3, 10.0))
