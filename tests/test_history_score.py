@@ -17,6 +17,7 @@ from poke_gym.belief.wrench_gaussian import (
     gaussian_stack,
 )
 from tests.test_filter import _run
+from tests.test_likelihood import count_calls
 
 
 def _loop(f, zv, thr, w, order, sets):
@@ -85,14 +86,7 @@ def test_score_history_hands_back_the_cases_the_kernel_leaves(monkeypatch, path)
     observations for the general path (every warm index refused) are finished in Python,
     with the same bits as the loop."""
     f, zp, thr, w, order, sets, full = _case(62)
-    seen = []
-    real = history_score._finish_uncertified
-
-    def finish(*args):
-        seen.append(1)
-        return real(*args)
-
-    monkeypatch.setattr(history_score, "_finish_uncertified", finish)
+    seen = count_calls(monkeypatch, history_score, "_finish_uncertified")
     if path == "uncertified":
         monkeypatch.setattr(_dist, "_MAX_MAJOR", 1)
     else:

@@ -323,16 +323,16 @@ def test_deterministic():
         assert np.array_equal(x, y)
 
 
-def _count_piqp(monkeypatch):
-    """Route lik.piqp_nearest through a counter; returns the list that collects calls."""
-    calls = []
-    real = lik.piqp_nearest
+def count_calls(monkeypatch, module, name: str) -> list[int]:
+    """Route ``module.name`` through a counter; returns the list that collects calls."""
+    calls: list[int] = []
+    real = getattr(module, name)
 
     def counted(*args):
         calls.append(1)
         return real(*args)
 
-    monkeypatch.setattr(lik, "piqp_nearest", counted)
+    monkeypatch.setattr(module, name, counted)
     return calls
 
 
@@ -340,7 +340,7 @@ def test_fallback_path_is_exact(monkeypatch):
     """With the active set capped at one iteration almost every case goes to piqp; the
     answers must still match the oracle."""
     monkeypatch.setattr(lik, "_MAX_MAJOR", 1)
-    calls = _count_piqp(monkeypatch)
+    calls = count_calls(monkeypatch, lik, "piqp_nearest")
     rng = np.random.default_rng(23)
     verts = wrench_batch(rng, 12)
     points = verts.mean(axis=1) + rng.normal(size=(12, D)) * 0.5
@@ -357,7 +357,7 @@ def test_cone_fallback_path_is_exact(monkeypatch, stage):
     """Capped active set: the unbounded cone goes to the certified NNLS stage first (or, with
     that stage refusing, to piqp), bounded scales to piqp; answers match clarabel."""
     monkeypatch.setattr(lik, "_MAX_MAJOR", 1)
-    calls = _count_piqp(monkeypatch)
+    calls = count_calls(monkeypatch, lik, "piqp_nearest")
     nnls_calls = []
     real_nnls = lik.nnls_certified
 

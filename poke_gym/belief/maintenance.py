@@ -11,6 +11,12 @@ hull-vertex arrays), each proposal's Lawson-Hanson solves warm-started from its 
 active sets (kept per particle and observation, carried through resampling and acceptance; a
 hint only: the answers are the cold solves' to the last bit in the generic case).
 
+The diffusion sweeps of an update that needed no resampling (``always_move``) move every
+particle by default, so their cost grows with the history's length T; with a finite
+``diffusion_horizon`` h and T > h each of them moves ``ceil(n h / T)`` particles drawn at
+random (a Metropolis step for each, the others kept), about ``n h`` scored
+particle-observation pairs whatever T.
+
 :class:`Maintenance` holds these steps for :class:`~poke_gym.belief.filter.BoundedParticleFilter`
 (which owns the state they read and replace, listed in the class docstring). A rule that keeps
 per-particle evidence state (``needs_evidence``) is told of every resampling and move

@@ -185,7 +185,7 @@ class RandomWalkKernel:
         rng: np.random.Generator,
         active: NDArray[np.bool_] | None = None,
     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.bool_], NDArray[np.bool_]]:
-        """One Metropolis sweep over all particles.
+        """One Metropolis sweep over all particles (or the ``active`` ones).
 
         Parameters
         ----------
