@@ -7,6 +7,8 @@ marginals.
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 from scipy import stats
@@ -109,6 +111,21 @@ def test_prior_samples_inside_support_and_marginals():
     second = 0.5 * s_diag.sum(axis=1)[:, None] - s_diag  # Sigma_c diagonal, kg m^2
     bound = (prior.com_box[1] - theta[:, 1:4]) * (theta[:, 1:4] - prior.com_box[0])
     assert np.all(second / theta[:, :1] <= bound * (1 + 1e-9))
+
+
+def test_prior_refuses_far_points_without_overflow_warnings():
+    # the edge search proposes points far outside the support; membership must say no to
+    # them quietly (no overflow warning, no NaN), whatever the coordinate that is far
+    prior = _prior()
+    z = prior.sample(4, np.random.default_rng(7))
+    far = np.repeat(z[:1], 4, axis=0)
+    far[0, 5] = 900.0  # exp overflows in the Cholesky factor's diagonal
+    far[1, 7] = 800.0
+    far[2, 8] = 1e300  # an off-diagonal factor entry that squares to inf
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        ok = prior.contains(far)
+    np.testing.assert_array_equal(ok, [False, False, False, True])
 
 
 def test_prior_membership_callable_and_log_density():

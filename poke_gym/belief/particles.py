@@ -323,8 +323,9 @@ class Prior:
         ok &= np.all((com >= self.com_box[0]) & (com <= self.com_box[1]), axis=1)
         floor = np.log(self.min_extent * self.half_width)
         ok &= np.all(zs[:, 5:8] >= floor, axis=1)
-        low = cholesky_factor(zs)
-        diag_s = np.einsum("nij,nij->ni", low, low)
+        with np.errstate(over="ignore", invalid="ignore"):  # far points: inf, refused below
+            low = cholesky_factor(zs)
+            diag_s = np.einsum("nij,nij->ni", low, low)
         ok &= np.all(diag_s <= self.second_moment_bound(com), axis=1)
         if self.com_inside is not None and np.any(ok):
             inside = np.asarray(self.com_inside(com[ok]), dtype=bool)
