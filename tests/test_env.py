@@ -12,6 +12,7 @@ import pytest
 
 import poke_gym  # noqa: F401  (registers the env)
 from poke_gym import PARAMETER_NAMES
+from poke_gym.envs.config import ENV_FILTER_OPTIONS
 from poke_gym.envs.experiment import ExperimentConfig
 from poke_gym.envs.poke_v0 import UnknownObjectPokeEnv
 from poke_gym.estimation import EstimationSettings
@@ -219,7 +220,7 @@ def test_settings_are_one_frozen_normalised_record():
     assert isinstance(cfg, EnvConfig) and type(cfg.n_particles) is int and cfg.budget == 3
     assert cfg.mass_range == (1.0, 2.0) and isinstance(cfg.noise, SensorNoise)
     np.testing.assert_array_equal(cfg.noise.tip_force, [0.1, 0.1, 0.1])
-    assert cfg.filter_options == {"hull_resolution": 12, "jitter": 0.5}
+    assert cfg.filter_options == {**ENV_FILTER_OPTIONS, "jitter": 0.5}
     assert isinstance(cfg.experiment, ExperimentConfig)
     with pytest.raises(dataclasses.FrozenInstanceError):
         cfg.budget = 5  # type: ignore[misc]
@@ -250,6 +251,34 @@ def test_unstable_simulation_truncates_and_keeps_belief():
     assert tr and not te and info["simulation_unstable"] and r == 0.0
     np.testing.assert_array_equal(env.filter.interval_array(), before)
     assert len(env.filter.history) == n_obs
+
+
+def test_a_tumbling_object_gives_no_observation_and_no_exception(monkeypatch):
+    """Seed 165 of random experiments tumbles its object in the 7th (the kinematics fit's
+    TooFastError used to escape env.step); the experiment now gives no observation."""
+    import poke_gym.envs.experiment as glue
+    from poke_gym.estimation import TooFastError
+
+    raised = []
+    original = glue.experiment_observations
+
+    def spy(*args, **kwargs):
+        try:
+            return original(*args, **kwargs)
+        except TooFastError:
+            raised.append(True)
+            raise
+
+    monkeypatch.setattr(glue, "experiment_observations", spy)
+    env = UnknownObjectPokeEnv(n_particles=32, budget=7)
+    env.reset(seed=165)
+    rng = np.random.default_rng(165)
+    for _ in range(7):
+        n_obs = len(env.filter.history)
+        _, _, te, tr, info = env.step(int(rng.integers(env.action_space.n)))
+    assert raised, "seed 165 no longer tumbles: pick another tumbling episode for this test"
+    assert tr and not info["simulation_unstable"]
+    assert len(env.filter.history) == n_obs  # the tumbling experiment added nothing
 
 
 def test_user_object_truth_is_analytic():

@@ -386,7 +386,10 @@ def test_synthetic_run_covers_truth_and_shrinks():
     lc = np.zeros(len(cand))
     for t, o in enumerate(f.history):
         lc += compute_evidence(o, cand, t, f.options["jitter"], f._length).log_lik_max
-    region = -2 * (lc - max(ll.max(), lc.max())) <= chi2.ppf(0.95, 1)
+    # l_max over the particles, the probe and the edge search's best point (the region
+    # about a lower maximum is larger than the true one)
+    top = max(ll.max(), lc.max(), f._profile.best_log_lik)
+    region = -2 * (lc - top) <= chi2.ppf(0.95, 1)
     assert region.sum() >= 50  # the probe does reach the region
     vals = to_physical(cand[region])
     arr = f.interval_array()
@@ -406,6 +409,28 @@ def test_maintained_log_likelihoods_equal_a_fresh_history_pass():
     for t, o in enumerate(f.history):
         fresh += compute_evidence(o, z, t, f.options["jitter"], f._length).log_lik_max
     np.testing.assert_allclose(f.log_lik, fresh, rtol=1e-12, atol=1e-9)
+
+
+def test_log_lik_at_scores_points_as_a_fresh_history_pass():
+    """log_lik_at(theta) is the history's summed evidence at theta (the per-observation
+    evidence written out), -inf outside the prior; max_log_lik bounds the particles'; a bad
+    shape is named."""
+    _, obs, f = _run(43, 64, 4)
+    for o in obs:
+        f.update(o)
+    theta = f.particles[:5].copy()
+    theta[1, 0] += 0.01  # a point that is no particle
+    fresh = np.zeros(5)
+    z = from_physical(theta)
+    for t, o in enumerate(f.history):
+        fresh += compute_evidence(o, z, t, f.options["jitter"], f._length).log_lik_max
+    np.testing.assert_allclose(f.log_lik_at(theta), fresh, rtol=1e-12, atol=1e-9)
+    outside = theta[:1].copy()
+    outside[0, 0] = 1e3  # a mass beyond the prior
+    assert f.log_lik_at(outside)[0] == -np.inf
+    assert f.max_log_lik >= f.log_lik.max()
+    with pytest.raises(ValueError, match="log_lik_at"):
+        f.log_lik_at(np.zeros((2, 3)))
 
 
 def test_early_rejection_is_exact():
@@ -749,7 +774,8 @@ def test_cached_intervals_follow_every_change_of_the_belief(tmp_path, monkeypatc
     def fresh(filt, level=0.95):
         return BeliefState(rule=filt.rule, particles=filt.particles, log_lik=filt.log_lik,
                            log_weights=filt._logw, support=filt.prior.support(),
-                           weak=WEAK_PARAMETERS, pad_factor=1.0).interval_array(level)
+                           weak=WEAK_PARAMETERS, pad_factor=1.0,
+                           edges=filt._profile_edges()).interval_array(level)
 
     before = f.interval_array()
     out = f.interval_array()
@@ -838,10 +864,10 @@ def test_pickled_filter_continues_bit_identically():
 
 
 def test_what_if_comes_from_the_filters_own_interval_code():
-    """The what-if with no observation is the filter's own belief, bit for bit (SMC weights
-    included); with observations it is the belief whose log-likelihoods and SMC weights gain
-    their profile log-likelihoods (compute_evidence as the oracle), on a subset too; the
-    filter is left untouched."""
+    """The what-if with no observation is the filter's own belief without its searched edge
+    points, bit for bit (SMC weights included); with observations it is the belief whose
+    log-likelihoods and SMC weights gain their profile log-likelihoods (compute_evidence as
+    the oracle), on a subset too; the filter is left untouched."""
     from dataclasses import replace
 
     _, obs, f = _run(45, 64, 6)
@@ -849,11 +875,15 @@ def test_what_if_comes_from_the_filters_own_interval_code():
         f.update(o)
     assert np.ptp(f._logw) > 0  # the last update kept unequal SMC weights
     before = (f.coordinates, f.log_lik, f.rng.bit_generator.state, f.interval_array())
-    assert f.what_if().interval_array().tobytes() == f.interval_array().tobytes()
+    plain = replace(f.belief(), edges={})  # a what-if's likelihood is not searched
+    assert f.belief().edges and not f.what_if().edges
+    assert f.what_if().interval_array().tobytes() == plain.interval_array().tobytes()
+    assert f.what_if().interval_array(joint=True).tobytes() == \
+        plain.interval_array(joint=True).tobytes()
     gain = sum(compute_evidence(o, f.coordinates, 3 + t, f.options["jitter"], f._length,
                                 generators=hull_generators(o)).log_lik_max
                for t, o in enumerate(obs[3:]))
-    want = replace(f.belief(), log_lik=f.log_lik + gain, log_weights=f._logw + gain)
+    want = replace(plain, log_lik=f.log_lik + gain, log_weights=f._logw + gain)
     got = f.what_if(obs[3:])
     assert got.interval_array().tobytes() == want.interval_array().tobytes()
     assert np.array_equal(got.log_lik, f.log_lik + gain)
@@ -869,3 +899,16 @@ def test_what_if_comes_from_the_filters_own_interval_code():
     assert before[2] == after[2] and np.array_equal(before[3], after[3])
     with pytest.raises(ValueError, match="scored"):
         f.what_if(scored=np.array([3, 1]))
+
+
+def test_intervals_are_nested_across_searched_levels():
+    """With edges searched at several levels, each level's interval (marginal and joint)
+    holds every lower level's: the regions are nested, so must be their intervals."""
+    levels = (0.5, 0.8, 0.9, 0.95, 0.99)
+    _, obs, f = _run(44, 64, 5, profile_levels=levels, profile_iterations=2)
+    for o in obs:
+        f.update(o)
+    for joint in (False, True):
+        arrays = [f.interval_array(lv, joint) for lv in levels]
+        for inner, outer in zip(arrays[:-1], arrays[1:], strict=True):
+            assert np.all(outer[:, 0] <= inner[:, 0]) and np.all(outer[:, 1] >= inner[:, 1])

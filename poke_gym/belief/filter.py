@@ -17,16 +17,20 @@ particle got there, so they stay meaningful after resampling.
 Intervals: :meth:`BoundedParticleFilter.belief` is the current belief as a
 :class:`~poke_gym.belief.state.BeliefState`, whose ``interval_array`` is the one place
 intervals are computed (the rule's extent of its credal set, padded outward by ``pad_factor``
-times the rule's margin and clipped to the prior's support; default rule: the range of a
-likelihood region containing the Wilks region, padded by the larger of twice the local
-particle spacing at the region's edges and 0.5 population sd, 3 sd for the weakly identified
-inertia terms). The padding errs toward the larger set: the particles inside a region rarely
-reach its boundary. :meth:`BoundedParticleFilter.what_if` is the belief re-weighted by
-hypothetical observations, with intervals from the same code (what the planners predict with).
+times the rule's margin and clipped to the prior's support). The default rule's intervals are
+marginal (profile-likelihood) intervals: the projection of the region
+``2 (l* - l) <= chi2_1(level)`` onto each parameter, from the particles inside it and the edge
+points :class:`~poke_gym.belief.profile.ProfileSearch` finds in it (searched after each
+update at the ``profile_levels``, for the ``profile_parameters``), padded by the search's
+resolution; ``joint=True`` gives the projections of the joint credal set instead.
+:meth:`BoundedParticleFilter.what_if` is the belief re-weighted by hypothetical observations,
+with intervals from the same code (what the planners predict with; not searched).
 
 Degeneracy and recovery: after each update the filter is flagged ``degenerate`` if fewer than
-``min_unique`` (fraction) of the particles are distinct, the tempering hit ``max_stages``, or
-the moves accepted (almost) nothing. :meth:`BoundedParticleFilter.rejuvenate` then redraws
+``2 (11 + 1) = 24`` particles (half of them, for fewer than 48) are distinct, too few to span
+the 11-D cloud the moves and the edge search take their metric from (or fewer than the
+``min_unique`` fraction), the tempering hit ``max_stages``, or the moves accepted (almost)
+nothing. :meth:`BoundedParticleFilter.rejuvenate` then redraws
 every particle from the prior and tempers from the prior to the full posterior over the
 stored history (with moves scoring the whole history); with ``auto_recover=True`` (default)
 this happens automatically, at most once per update.
@@ -50,7 +54,8 @@ from poke_gym.belief.filter_options import DEFAULT_OPTIONS, check_options
 from poke_gym.belief.hull_generators import HullGenerators, hull_generators
 from poke_gym.belief.maintenance import Maintenance
 from poke_gym.belief.observation import Observation, check_observation
-from poke_gym.belief.particles import N_PARAMS, Prior, to_physical
+from poke_gym.belief.particles import N_PARAMS, Prior, from_physical, to_physical
+from poke_gym.belief.profile import ProfileSearch
 from poke_gym.belief.rules import UpdateRule, make_rule
 from poke_gym.belief.smc import RandomWalkKernel, effective_sample_size
 from poke_gym.belief.state import BeliefState
@@ -132,6 +137,7 @@ class BoundedParticleFilter(Maintenance):
                                          "recoveries": 0.0, "cap_hit": 0.0}
         self.degenerate = False
         self._belief: BeliefState | None = None
+        self._profile = self._new_profile(int(rng.integers(2**63 - 1)))
 
     # ------------------------------------------------------------------ properties
     @property
@@ -220,6 +226,7 @@ class BoundedParticleFilter(Maintenance):
             self._check_degeneracy()
             if self.degenerate and self.options["auto_recover"] and self._rule.maintain:
                 self._rejuvenate()
+            self._advance_profile()
         except BaseException:
             self._restore(snapshot)
             raise
@@ -244,6 +251,7 @@ class BoundedParticleFilter(Maintenance):
         snapshot = self._snapshot()
         try:
             self._rejuvenate()
+            self._advance_profile()
         except BaseException:
             self._restore(snapshot)
             raise
@@ -252,6 +260,7 @@ class BoundedParticleFilter(Maintenance):
     def _rejuvenate(self) -> None:
         """The body of :meth:`rejuvenate` (not transactional on its own)."""
         self._stats["recoveries"] += 1
+        self._profile.reset()
         self._z = self.prior.sample(self._n, self.rng)
         self._logw = np.zeros(self._n)
         self._per_obs = self._history_matrix(self._z)
@@ -274,8 +283,87 @@ class BoundedParticleFilter(Maintenance):
             self._belief = BeliefState(rule=rule, particles=to_physical(self._z),
                                        log_lik=self._loglik, log_weights=self._logw,
                                        support=self._support, weak=WEAK_PARAMETERS,
-                                       pad_factor=pad)
+                                       pad_factor=pad, edges=self._profile_edges())
         return self._belief
+
+    # ------------------------------------------------------------ marginal intervals
+    def _new_profile(self, seed: int) -> ProfileSearch:
+        names = set(self.options["profile_parameters"])
+        return ProfileSearch(tuple(self.options["profile_levels"]),
+                             int(self.options["profile_iterations"]),
+                             int(self.options["profile_batch"]),
+                             np.array([n in names for n in PARAMETER_NAMES]), seed)
+
+    def _advance_profile(self, iterations: int | None = None) -> None:
+        """Move the marginal intervals' edge points on (:class:`ProfileSearch`; its own
+        generators, seeded from the filter's at construction)."""
+        its = self._profile.iterations if iterations is None else int(iterations)
+        if not self._history or its <= 0 or not self._rule.maintain:
+            return
+        box = self.prior.coordinate_box()
+        self._profile.advance(self._profile_score, self._z, self._loglik,
+                              1e-3 * (box[:, 1] - box[:, 0]), its)
+
+    def _profile_score(self, zv: NDArray[np.float64], thr: NDArray[np.float64]
+                       ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+        """Cumulative log-likelihood of points ``zv`` (k, 11) over the history, with exact
+        early rejection below ``thr`` (k,) (:data:`poke_gym.belief.profile.ScoreFn`); points
+        outside the prior's support are dropped."""
+        k = zv.shape[0]
+        out, alive = np.full(k, -np.inf), np.zeros(k, dtype=bool)
+        inside = self.prior.contains(zv)
+        if np.any(inside):
+            t = len(self._history)
+            order = np.argsort(-np.std(self._per_obs, axis=0), kind="stable")
+            per, ok = self._score(zv[inside], thr[inside], np.ones(t), order)
+            rows = np.flatnonzero(inside)
+            out[rows] = np.where(ok, per.sum(axis=1), -np.inf)
+            alive[rows] = ok
+        return out, alive
+
+    def log_lik_at(self, theta: NDArray[np.float64]) -> NDArray[np.float64]:
+        """(k,) cumulative profile log-likelihood over the stored history of parameter points
+        ``theta`` (k, 11) (physical, ``PARAMETER_NAMES`` order); -inf outside the prior's
+        support. With :attr:`max_log_lik`, ``2 (max_log_lik - log_lik_at(theta))`` is the
+        likelihood-ratio statistic of ``theta`` (e.g. at the truth, in studies). ValueError
+        for a bad shape or a physically inconsistent point (``from_physical``'s message)."""
+        th = np.atleast_2d(np.asarray(theta, dtype=np.float64))
+        if th.ndim != 2 or th.shape[1] != N_PARAMS or not np.all(np.isfinite(th)):
+            raise ValueError(f"log_lik_at: theta must be finite with shape (k, {N_PARAMS}), "
+                             f"got {np.shape(theta)}")
+        return self._profile_score(from_physical(th), np.full(th.shape[0], -np.inf))[0]
+
+    @property
+    def max_log_lik(self) -> float:
+        """The largest cumulative log-likelihood found: the particles' and the edge search's
+        climb (the threshold the marginal intervals are cut from)."""
+        best = float(np.max(self._loglik)) if self._loglik.size else 0.0
+        return max(best, self._profile.best_log_lik)
+
+    def search_profile(self, iterations: int) -> None:
+        """Run ``iterations`` more edge-search iterations now (for studies that want the
+        marginal intervals' edges found more thoroughly than the per-update budget does).
+
+        Raises
+        ------
+        ValueError
+            If a likelihood is not finite; the belief is then left exactly as it was.
+        """
+        snapshot = self._snapshot()
+        try:
+            self._advance_profile(iterations)
+        except BaseException:
+            self._restore(snapshot)
+            raise
+        self._belief = None
+
+    def _profile_edges(self) -> dict[float, tuple[NDArray[np.float64], NDArray[np.float64]]]:
+        out = {}
+        for lv in self._profile.levels:
+            edges, res = self._profile.edges(lv), self._profile.resolution(lv)
+            if edges is not None and res is not None:
+                out[lv] = (edges, res)
+        return out
 
     def what_if(self, observations: Sequence[Observation] = (), *,
                 scored: NDArray[np.intp] | None = None,
@@ -325,25 +413,29 @@ class BoundedParticleFilter(Maintenance):
                                               generators=self._generators(o))[0]
         return base.reweighted(gain, placement_weights=placement_weights)
 
-    def interval_array(self, level: float = 0.95) -> NDArray[np.float64]:
+    def interval_array(self, level: float = 0.95, joint: bool = False) -> NDArray[np.float64]:
         """(11, 2) credal intervals in ``PARAMETER_NAMES`` order (physical units).
 
-        Computed once per belief state and level (the env reads them several times a step);
-        every call returns a new array.
+        ``joint`` False (default): each parameter's marginal (profile-likelihood) interval at
+        ``level``; True: the projection of the joint credal set at ``level``. Computed once
+        per belief state, level and kind (the env reads them several times a step); every
+        call returns a new array.
         """
-        return self.belief().interval_array(level)
+        return self.belief().interval_array(level, joint)
 
-    def intervals(self, level: float = 0.95) -> dict[str, tuple[float, float]]:
-        """Per-parameter credal intervals ``{name: (lo, hi)}`` in ``PARAMETER_NAMES`` order."""
-        return self.belief().intervals(level)
+    def intervals(self, level: float = 0.95, joint: bool = False
+                  ) -> dict[str, tuple[float, float]]:
+        """Per-parameter credal intervals ``{name: (lo, hi)}`` in ``PARAMETER_NAMES`` order
+        (``joint`` as in :meth:`interval_array`)."""
+        return self.belief().intervals(level, joint)
 
-    def width_ratios(self, level: float = 0.95) -> dict[str, float]:
+    def width_ratios(self, level: float = 0.95, joint: bool = False) -> dict[str, float]:
         """Interval width over the prior's width, per parameter (1 = nothing learned)."""
-        return self.belief().width_ratios(level)
+        return self.belief().width_ratios(level, joint)
 
-    def total_width(self, level: float = 0.95) -> float:
+    def total_width(self, level: float = 0.95, joint: bool = False) -> float:
         """Sum of :meth:`width_ratios` over the 11 parameters."""
-        return float(sum(self.width_ratios(level).values()))
+        return float(sum(self.width_ratios(level, joint).values()))
 
     def diagnostics(self) -> dict[str, float]:
         """Scalars: ess, stages, moves, acceptance, unique fraction, degenerate, ..."""
@@ -368,6 +460,7 @@ class BoundedParticleFilter(Maintenance):
             "rng": self.rng.bit_generator.state, "kernel": (self._kernel.scale,
                                                             self._kernel.last_acceptance),
             "stats": dict(self._stats), "degenerate": self.degenerate,
+            "profile": self._profile.state_dict(),
         }
 
     def _restore(self, s: dict[str, Any]) -> None:
@@ -381,6 +474,7 @@ class BoundedParticleFilter(Maintenance):
         self.rng.bit_generator.state = s["rng"]
         self._kernel.scale, self._kernel.last_acceptance = s["kernel"]
         self._stats, self.degenerate = s["stats"], s["degenerate"]
+        self._profile.load_state_dict(s["profile"])
 
     def save(self, path: str | PathLike[str]) -> None:
         """Write the whole belief (particles, rule state, history, RNG state) atomically.

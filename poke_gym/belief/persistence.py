@@ -70,10 +70,14 @@ def save_filter(filt: BoundedParticleFilter, path: str | PathLike[str]) -> None:
         "n_history": len(filt._history),
         "motions": [o.motion for o in filt._history],
         "times": [float(o.time).hex() for o in filt._history],
+        "widening": [[float(o.twist_sigmas).hex(), float(o.friction_tolerance).hex()]
+                     for o in filt._history],
     }
     arrays["meta"] = np.array(json.dumps(meta))
     for key, val in filt._rule.state_dict().items():
         arrays[f"rule__{key}"] = np.asarray(val)
+    for key, val in filt._profile.state_dict().items():
+        arrays[f"profile__{key}"] = np.asarray(val)
     for t, obs in enumerate(filt._history):
         for name in ARRAY_FIELDS:
             arrays[f"obs{t}__{name}"] = getattr(obs, name)
@@ -128,7 +132,9 @@ def load_filter(cls: type[BoundedParticleFilter], path: str | PathLike[str],
     f._active = np.asarray(arrays["active"], dtype=np.int16)
     f._lp_cache = None
     f._history = [Observation(**{name: arrays[f"obs{t}__{name}"] for name in ARRAY_FIELDS},
-                              motion=meta["motions"][t], time=float.fromhex(meta["times"][t]))
+                              motion=meta["motions"][t], time=float.fromhex(meta["times"][t]),
+                              twist_sigmas=float.fromhex(meta["widening"][t][0]),
+                              friction_tolerance=float.fromhex(meta["widening"][t][1]))
                   for t in range(n_hist)]
     res = int(f.options["hull_resolution"])
     f._gens = [hull_generators(o, resolution=res) for o in f._history]
@@ -138,6 +144,9 @@ def load_filter(cls: type[BoundedParticleFilter], path: str | PathLike[str],
                              if key.startswith("rule__")})
     f._stats = {k2: float(v) for k2, v in meta["stats"].items()}
     f.degenerate = bool(meta["degenerate"])
+    f._profile = f._new_profile(0)  # (its generators' states are restored below)
+    f._profile.load_state_dict({key[9:]: v for key, v in arrays.items()
+                                if key.startswith("profile__")})
     f._belief = None
     return f
 

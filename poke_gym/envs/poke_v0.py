@@ -11,7 +11,7 @@ from numpy.typing import NDArray
 
 from poke_gym import PARAMETER_NAMES
 from poke_gym.belief.filter import BoundedParticleFilter
-from poke_gym.envs.config import RENDER_MODES, EnvConfig
+from poke_gym.envs.config import PROFILE_ITERATIONS_PER_STEP, RENDER_MODES, EnvConfig
 from poke_gym.envs.experiment import (
     add_view,
     make_prior,
@@ -20,6 +20,7 @@ from poke_gym.envs.experiment import (
     result_observations,
     update_geometry,
 )
+from poke_gym.envs.reward import belief_score
 from poke_gym.envs.summary import OBS_BOUND, OBS_SIZE, Outcome, belief_vector
 from poke_gym.geometry import GeometryBounds
 from poke_gym.sim import PokeWorld, SimulationUnstable, object_from_mjcf
@@ -88,9 +89,12 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
     ## Rewards
 
     ``reward = info["reward_terms"]["width"] + info["reward_terms"]["geometry"]`` with
-    ``width`` the decrease of the summed width ratios (interval width over the prior's, 11
-    parameters) and ``geometry`` = ``geometry_weight`` times the decrease of
-    (outer - inner volume) over the outer volume at reset.
+    ``width`` the decrease of the belief's score and ``geometry`` = ``geometry_weight`` times
+    the decrease of (outer - inner volume) over the outer volume at reset. The score is set by
+    ``reward``: ``"width"`` (default) the sum of the width ratios (marginal interval width at
+    ``credal_level`` over the prior's width), ``"log_volume"`` the sum of their logarithms;
+    ``reward_parameters`` restricts or weights the parameters (default: all 11, weight 1;
+    :mod:`poke_gym.envs.reward`).
 
     ## Starting State
 
@@ -123,7 +127,10 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
     | `mu_range` | `(0.05, 1.2)` | the prior's table friction range (lo, hi) |
     | `width_tolerance` | `0.05` | terminated when every width ratio is below |
     | `geometry_weight` | `1.0` | weight of the geometry reward term |
-    | `filter_options` | `{'hull_resolution': 12}` | filter options (and `rule`), over the env's |
+    | `credal_level` | `0.95` | level of the reported intervals (marginal; the reward's too) |
+    | `reward` | `'width'` | `"width"` (summed ratios) or `"log_volume"` (summed logs) |
+    | `reward_parameters` | `None` | parameters scored: None (all), names or {name: weight} |
+    | `filter_options` | `{'hull_resolution': 12, 'profile_iterations': 0}` | the filter's options |
     | `experiment` | `ExperimentConfig()` | settings of the sensor-to-belief glue |
     | `render_mode` | `None` | `"rgb_array"` or None |
 
@@ -137,6 +144,13 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
       - ``object_mjcf`` also takes a ``<mujoco>`` document (mesh assets, inline or OBJ/STL
         files) or a path to an MJCF file;
       - the settings are ``env.config`` (an ``EnvConfig``), not one attribute each;
+      - ``info["intervals"]``, the reward and the observation use marginal
+        (profile-likelihood) intervals at ``credal_level`` (new, default 0.95), with searched
+        edges; the joint credal set's projections are ``info["joint_intervals"]``;
+        ``info["observations"]`` holds the last experiment's observations; an experiment in
+        which the object tumbles too fast for the fit window gives no observation (it raised);
+      - ``reward`` (``"width"``, the default, or ``"log_volume"``) and ``reward_parameters``
+        (a subset of the parameters, or weights) choose the width term's score;
       - initial version.
     """
 
@@ -175,15 +189,17 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
         add_view(self.geometry, self.world.silhouette(), self._pose,
                  pose_error(cfg.noise, glue, _REST), glue)
         self.prior = make_prior(self.geometry, cfg.mass_range, cfg.mu_range)
+        options = {"profile_levels": (cfg.credal_level,), **cfg.filter_options}
         self.filter = BoundedParticleFilter(self.prior, cfg.n_particles, rng=self._filter_rng,
-                                            **cfg.filter_options)
+                                            **options)
         self._support = self.prior.support()
         self._outer0 = self.geometry.outer_volume()
         self._steps = 0
         self._view_conflicts = 0
         self._outcome = Outcome(max_observations=glue.estimation.max_instants)
-        self._width = self.filter.total_width()
+        self._width = self._belief_score()
         self._gap = self._geometry_gap()
+        self._last_obs: tuple = ()
         info = self._info({"width": 0.0, "geometry": 0.0}, unstable=False)
         return self._obs(), info
 
@@ -199,6 +215,7 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
         except (SimulationUnstable, ValueError) as exc:
             # MuJoCo warned / went non-finite, or the world could not run the experiment
             # (e.g. the object left the camera's view): end the episode, keep the belief.
+            self._last_obs = ()
             info = self._info({"width": 0.0, "geometry": 0.0}, unstable=True)
             info["simulation_warning"] = f"{type(exc).__name__}: {exc}"
             return self._obs(), 0.0, False, True, info
@@ -207,6 +224,8 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
         obs_list = [] if est is None else est.observations
         for o in obs_list:
             self.filter.update(o)
+        if obs_list:
+            self.filter.search_profile(PROFILE_ITERATIONS_PER_STEP)
         update_geometry(self.geometry, result, cfg.noise, glue)
         rest = resting_pose(result, glue.rest_samples)
         if rest is not None:
@@ -218,17 +237,25 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
             except ValueError:  # the view contradicts the bounds (kept as they were)
                 self._view_conflicts += 1
         self._outcome = self._outcome_of(result, obs_list, a)
-        width, gap = self.filter.total_width(), self._geometry_gap()
+        self._last_obs = tuple(obs_list)
+        width, gap = self._belief_score(), self._geometry_gap()
         terms = {"width": float(self._width - width),
                  "geometry": float(cfg.geometry_weight * (self._gap - gap))}
         self._width, self._gap = width, gap
         reward = float(sum(terms.values()))
-        ratios = self.filter.width_ratios()
+        ratios = self.filter.width_ratios(cfg.credal_level)
         terminated = bool(max(ratios.values()) < cfg.width_tolerance)
         truncated = bool(self._steps >= cfg.budget and not terminated)
         return self._obs(), reward, terminated, truncated, self._info(terms, unstable=False)
 
     # ------------------------------------------------------------------ pieces
+    def _belief_score(self) -> float:
+        """The score whose decrease is the ``width`` reward term (``reward``,
+        ``reward_parameters``; :func:`poke_gym.envs.reward.belief_score`)."""
+        cfg = self.config
+        return belief_score(self.filter.width_ratios(cfg.credal_level), cfg.reward,
+                            cfg.reward_parameters)
+
     def _new_viewpoint(self, rot: NDArray[np.float64]) -> bool:
         """Whether the camera's direction in the marker frame is new (> ``_VIEW_ANGLE``).
 
@@ -257,7 +284,7 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
 
     def _obs(self) -> NDArray[np.float32]:
         cfg = self.config
-        return belief_vector(self.filter.interval_array(), self._support,
+        return belief_vector(self.filter.interval_array(cfg.credal_level), self._support,
                              self.geometry.summary(), self.geometry.directions, self._outer0,
                              self._outcome, self.n_actions, self._steps / cfg.budget,
                              self.filter.ess / cfg.n_particles, self.filter.degenerate,
@@ -268,10 +295,12 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
         g = self.geometry.summary()
         lo, hi = g.com_box
         diag = self.filter.diagnostics()
+        level = self.config.credal_level
         return {
             "truth": self.world.truth(),
-            "intervals": self.filter.intervals(),
-            "width_ratios": self.filter.width_ratios(),
+            "intervals": self.filter.intervals(level),
+            "joint_intervals": self.filter.intervals(level, joint=True),
+            "width_ratios": self.filter.width_ratios(level),
             "geometry": {"inner_volume": float(g.inner_volume),
                          "outer_volume": float(g.outer_volume),
                          "com_box": (lo.copy(), hi.copy()),
@@ -283,6 +312,7 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
             "diagnostics": diag,
             "simulation_unstable": bool(unstable),
             "n_observations": int(diag["n_observations"]),
+            "observations": self._last_obs,
             "experiments": self._steps,
         }
 
@@ -298,7 +328,8 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
         pos, quat = self.world.marker_pose()
         return self._renderer.render(self.world.model, self.world.data,
                                      (quat_to_mat(quat), pos), self.geometry,
-                                     self.filter.interval_array(), self._support,
+                                     self.filter.interval_array(self.config.credal_level),
+                                     self._support,
                                      np.array([truth[n] for n in PARAMETER_NAMES]))
 
     def close(self) -> None:
