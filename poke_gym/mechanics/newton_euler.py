@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 
 from poke_gym.mechanics.rigid import skew
 
-if TYPE_CHECKING:  # type only: mechanics does not import belief at run time (DESIGN 1)
+if TYPE_CHECKING:  # type only: mechanics imports no higher layer at run time (docs/architecture.md)
     from poke_gym.belief.observation import Observation
 
 STANDARD_GRAVITY: float = 9.81
