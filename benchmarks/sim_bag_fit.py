@@ -11,7 +11,7 @@ centre at 0, 60, 120 and 180 degrees). Each push's noisy streams become a record
 ``PoseStamped`` object and tip, MCAP with both on one ``tf2_msgs/TFMessage`` topic), which
 ``training.fit_log --bag`` fits with the mass known and the outline, thickness and table
 height declared (a bag carries no shape). Printed: the 95% intervals of com_x, com_y and mu
-against the truth, per storage. ``tests/test_bag.py`` runs the same pushes.
+against the truth, per storage. ``tests/test_logs_bag.py`` runs the same pushes.
 """
 
 from __future__ import annotations

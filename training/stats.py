@@ -15,7 +15,7 @@ Own code, and why:
 - :class:`StratifiedBootstrap` and :class:`IndependentStratifiedBootstrap` override only the
   index draw. rliable draws it from numpy's global generator (``np.random.choice``) whatever
   ``random_state`` it is given, so two runs with the same seed give different intervals
-  (``tests/test_stats.py::test_rliable_ignores_its_random_state``) unless the global
+  (``tests/test_training_stats.py::test_rliable_ignores_its_random_state``) unless the global
   generator is seeded, which library code must not do. The same stratified draw is taken here
   from the bootstrap's own generator, one index per episode for all its points (whole
   episodes: a curve's crossing needs coherent curves; rliable draws one index per point, the

@@ -2,7 +2,7 @@
 covariance and log-determinant (:mod:`poke_gym.belief.wrench_gaussian`), and the hull vertices
 (:mod:`poke_gym.belief.evidence`). ``poke_gym.mechanics.newton_euler.implied_table_wrench``
 and ``poke_gym.mechanics.wrench.wrenches_from_generators`` compute the same quantities in numpy
-(tests/test_filter.py compares them).
+(tests/test_belief_filter.py compares them).
 
 The fused hull-vertex / whitening / Lawson-Hanson pass lives with the solver it inlines
 (``poke_gym.belief.nearest.cone_jit.cone_features_batch``); the kernels here call no kernel of

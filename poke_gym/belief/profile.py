@@ -67,7 +67,7 @@ halves per iteration leaves twice the last one; this allows for slower convergen
 
 SHORTFALL: float = 0.05
 """The least margin of a searched edge, as a fraction of its distance from the highest-
-likelihood point: on Gaussian regions with correlated coordinates (``tests/test_profile.py``)
+likelihood point: on Gaussian regions with correlated coordinates (``tests/test_belief_profile.py``)
 the search stops 2-7% short of the projection's end after 10-40 iterations."""
 
 

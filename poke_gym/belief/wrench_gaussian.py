@@ -5,7 +5,7 @@ Newton-Euler about each particle's own COM (the formulas of
 implies and its linearised covariance; a diagonal floor (:func:`jitter_floor`) keeps it proper.
 One compiled pass over the particles (``evidence_jit._gaussian_batch``) computes wrench,
 covariance and the noise's log-determinant (by Cholesky), equal to ``implied_table_wrench``
-plus ``slogdet`` to round-off (tests/test_filter.py compares them).
+plus ``slogdet`` to round-off (tests/test_belief_filter.py compares them).
 """
 
 from __future__ import annotations

@@ -2,7 +2,7 @@
 
 The observation table comes from :data:`poke_gym.envs.summary.LAYOUT` and the arguments
 table from the fields of :class:`poke_gym.envs.config.EnvConfig`; the env's docstring and
-docs/env.md hold them verbatim, and tests/test_env_card.py checks that they agree, so they
+docs/env.md hold them verbatim, and tests/test_envs_card.py checks that they agree, so they
 cannot drift. ``python -m poke_gym.envs.card`` prints both (to paste after a change).
 """
 

@@ -14,7 +14,7 @@ from benchmarks.sim_bag_fit import STORAGES, fit_args, simulated_pushes, write_b
 from poke_gym.logs.bag import POSE_TYPES, BagTopics, read_bag
 from poke_gym.logs.bag_write import write_bag
 from poke_gym.logs.recording import RecordedPush
-from tests.test_recording import synthetic
+from tests.test_logs_recording import synthetic
 
 pytest.importorskip("rosbags")
 

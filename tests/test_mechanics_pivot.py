@@ -3,8 +3,8 @@
 Oracles, independent of the construction: the true contact (an edge or a vertex on the
 table, anywhere within ``position_error`` of the nominal one in 3-D) and its friction under
 maximum power dissipation (computed here with ``np.cross``), tested for membership by the
-linear programme of ``tests/test_wrench.py``; tightness against a dense brute-force sample of
-the exact set (the dilated contact x the friction disk).
+linear programme of ``tests/test_mechanics_wrench.py``; tightness against a dense
+brute-force sample of the exact set (the dilated contact x the friction disk).
 """
 
 from __future__ import annotations
@@ -18,7 +18,7 @@ from poke_gym.belief.hull_generators import hull_generators
 from poke_gym.belief.observation import Observation
 from poke_gym.mechanics.pivot import contact_footprint, contact_slip, pivot_generators
 from poke_gym.mechanics.wrench import friction_generators, wrenches_from_generators
-from tests.test_wrench import hull_residual, point_wrenches, true_frictions
+from tests.test_mechanics_wrench import hull_residual, point_wrenches, true_frictions
 
 RES = 16
 

@@ -21,7 +21,7 @@ from poke_gym import PARAMETER_NAMES
 from poke_gym.belief.evidence import compute_evidence
 from poke_gym.belief.filter import BoundedParticleFilter
 from poke_gym.belief.rules import LogLikRule, available_rules, register_rule
-from tests.test_filter import _box, _pushes
+from tests.test_belief_filter import _box, _pushes
 
 SCREEN = PredictionConfig(n_representatives=2, behaviours=(0, 4, 19, 22, 36))
 

@@ -95,7 +95,7 @@ def test_filter_moves_give_the_same_bits_with_and_without_warm_starts(monkeypatc
     interior cases end on different active sets, but at d2 ~ 1e-25 that does not reach the
     log-likelihood; the others have a unique optimum)."""
     import poke_gym.belief.maintenance as maintenance_module
-    from tests.test_filter import _run
+    from tests.test_belief_filter import _run
 
     real = maintenance_module.profile_log_lik_warm
     calls = {"warm": 0}

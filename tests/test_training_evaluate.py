@@ -27,7 +27,7 @@ from poke_gym import PARAMETER_NAMES
 from training import evaluate as ev
 from training import results_io
 
-FACTORY = "test_evaluate:make_fake_env"
+FACTORY = "test_training_evaluate:make_fake_env"
 N_ACTIONS = 4
 
 
@@ -93,7 +93,7 @@ class FakePokeEnv(gym.Env):
 
 
 def make_fake_env(object_name: str, *, n_particles: int, experiments: int) -> gym.Env:
-    """Env factory for the harness (importable in spawned workers as test_evaluate)."""
+    """Env factory for the harness (importable in spawned workers as test_training_evaluate)."""
     return FakePokeEnv(object_name, experiments)
 
 
@@ -395,7 +395,7 @@ def test_bad_settings_raise(tmp_path: pathlib.Path, kw: dict, match: str) -> Non
 
 def test_failing_episode_is_named_and_others_are_kept(tmp_path: pathlib.Path) -> None:
     cfg = _cfg(tmp_path, agents=("first",), objects=("box-0", "prism-0"), episodes=1,
-               env_factory="test_evaluate:make_broken_env")
+               env_factory="test_training_evaluate:make_broken_env")
     with pytest.raises(ev.EpisodeFailed, match=r"first__prism-0__s0.*com_z"):
         ev.evaluate(cfg)
     # inline order: box-0 ran (and was stored) before prism-0 failed

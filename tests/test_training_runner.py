@@ -17,7 +17,7 @@ import time
 from dataclasses import dataclass
 
 import pytest
-import test_evaluate
+import test_training_evaluate
 
 from training import evaluate as ev
 from training import results_io
@@ -25,13 +25,13 @@ from training.runner import Backend, EpisodeFailed, run_episodes
 
 TESTS = pathlib.Path(__file__).resolve().parent
 ROOT = TESTS.parent
-SLOW = "test_runner:make_slow_env"
+SLOW = "test_training_runner:make_slow_env"
 STEP_SECONDS = 0.05
 
 
 def make_slow_env(object_name: str, *, n_particles: int, experiments: int):
-    """The fake env of test_evaluate, each step taking STEP_SECONDS (time to interrupt)."""
-    env = test_evaluate.FakePokeEnv(object_name, experiments)
+    """The fake env of test_training_evaluate, each step taking STEP_SECONDS (time to interrupt)."""
+    env = test_training_evaluate.FakePokeEnv(object_name, experiments)
     step = env.step
 
     def slow_step(action):
@@ -107,7 +107,7 @@ def test_failures_and_bad_input_are_named(tmp_path) -> None:
 
 
 def _slow_cfg(out: pathlib.Path, **kw) -> ev.EvalConfig:
-    return test_evaluate._cfg(out, env_factory=SLOW, **kw)
+    return test_training_evaluate._cfg(out, env_factory=SLOW, **kw)
 
 
 def _stored(out: pathlib.Path) -> list[pathlib.Path]:

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from poke_gym.logs.recording_io import write_recording
-from tests.test_recording import synthetic
+from tests.test_logs_recording import synthetic
 from training.fit_log import main, parse_args
 from training.fit_log_inputs import plate_of, read_sources
 
