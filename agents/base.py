@@ -1,4 +1,4 @@
-"""The common interface of every planner (DESIGN.md section 10).
+"""The common interface of every planner (docs/architecture.md, "Extending").
 
 An :class:`Agent` chooses the next experiment (a behaviour index of the env's ``Discrete``
 action space) from the env's observation and ``info``. The harness (``training.evaluate``)

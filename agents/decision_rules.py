@@ -1,4 +1,4 @@
-"""Decision rules under imprecise probability, for the planners (DESIGN.md section 10).
+"""Decision rules under imprecise probability, for the planners (docs/decision_rules.md).
 
 An *act* (a behaviour) has a utility in every *state* (a particle of the belief): a row of
 ``utilities``, shape ``(n_acts, n_states)``, in any unit (e.g. the learning gain of the act if

@@ -1,4 +1,4 @@
-"""The bounds-dominance planner (DESIGN.md section 10).
+"""The bounds-dominance planner (docs/planners.md).
 
 Same predictions as the behaviour planner (:mod:`agents.prediction`): for every behaviour
 and representative particle, the predicted decrease of the summed normalised bound widths.

@@ -1,6 +1,6 @@
 """Agent names -> factories, for the harness and the command lines.
 
-Every planner of DESIGN.md section 10 has a name here. A planner whose module is not written
+Every planner (docs/planners.md, docs/ppo.md) has a name here. A planner whose module is not written
 yet stays listed (so ``--agents`` can name it) but :func:`make_agent` raises
 :class:`AgentNotAvailable` naming the missing module; :func:`available_agents` lists only the
 names that can be built now. A new planner plugs in by providing the module and class named

@@ -11,7 +11,7 @@ in the same run, checks that the answers agree to 1e-6 relative (with an absolut
 1e-9 times the problem's squared scale for near-zero distances) and prints the ratios.
 
 The cases imitate the filter's: stationary-object hulls (footprint corners x friction
-directions; DESIGN.md section 4) for particles scattered around a true object, and an
+directions; docs/wrench_hull.md) for particles scattered around a true object, and an
 observation drawn near the true object's hull, so that many particles' hulls miss it and some
 contain it.
 """

@@ -51,7 +51,7 @@ TARGETS: dict[str, Any] = {
     "coverage_min": 0.95, "coverage_params": ("mass", "mu", "com_x", "com_y", "com_z"),
     "width_max": 0.30, "width_params": ("mass", "mu", "com_x", "com_y"),
 }
-"""DESIGN section 5 targets for the default rule (1024 particles, 50 observations)."""
+"""The targets for the default rule (1024 particles, 50 observations; docs/architecture.md)."""
 
 
 @dataclass(frozen=True)
@@ -156,7 +156,7 @@ def summarise(results: list[dict[str, Any]], n_observations: int) -> dict[str, A
 
 
 def check_targets(summary: dict[str, Any]) -> dict[str, Any]:
-    """Whether a rule's summary meets the DESIGN targets (per parameter and overall)."""
+    """Whether a rule's summary meets the :data:`TARGETS` (per parameter and overall)."""
     cov = {k: summary["coverage"][k] >= TARGETS["coverage_min"]
            for k in TARGETS["coverage_params"]}
     wid = {k: summary["width_ratio"][k] <= TARGETS["width_max"]

@@ -20,7 +20,7 @@ PARAMETER_NAMES: tuple[str, ...] = (
     "ixz",
     "iyz",
 )
-"""The 11 physical unknowns, in the order used everywhere (DESIGN section 12).
+"""The 11 physical unknowns, in the order used everywhere (docs/architecture.md).
 
 COM and inertia (about the COM) are expressed in the marker (body) frame; SI units.
 """

@@ -1,4 +1,4 @@
-"""Fit the bounded particle filter to recorded pushes of one object (DESIGN section 11).
+"""Fit the bounded particle filter to recorded pushes of one object (docs/real_data.md).
 
     python -m training.fit_log [FILE ...] [--bag BAG ...] --json OUT.json
         [--outline OUTLINE.npy [--outline-yaw DEG]] [--mass KG] [--thickness M]

@@ -15,7 +15,7 @@ standard deviations. Written with torques about the MARKER origin P (known), the
 linear in (c, w, u), so bounds on c are linear programs (scipy's HiGHS). The friction cell
 [mu_a, mu_b] is covered exactly, as a relaxation that lets mu vary over the footprint
 within the cell. The footprint is sampled on its boundary, plus the instantaneous centre of
-rotation with a ring of friction directions when it lies inside (DESIGN section 4).
+rotation with a ring of friction directions when it lies inside (docs/wrench_hull.md).
 Rotational inertia is the known I_zz; the COM's acceleration is taken as the marker's (the
 error, |alpha| |r|, is added to the tolerance). The inner sampling of the footprint and the
 slack of the tolerances are the approximations; this is a check of the data, not a
@@ -78,7 +78,7 @@ def _directions(obs: Observation, spacing: float) -> tuple[NDArray[np.float64],
 
     Along a ray from the instantaneous centre x0 the friction direction is constant and the
     unit-pressure wrench affine in the radius, so boundary points plus x0 with every friction
-    direction span the set (DESIGN section 4). x0 gets a 16-gon of directions circumscribing
+    direction span the set (docs/wrench_hull.md). x0 gets a 16-gon of directions circumscribing
     the unit disc (a superset); a translating instant needs the boundary only.
 
     Returns

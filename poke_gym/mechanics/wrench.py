@@ -2,7 +2,7 @@
 
 The table's pressure distribution under the object is indeterminate, so with unit normal force
 its wrench on the object lies in the convex hull of the wrenches of pressure concentrated at
-single footprint points (DESIGN section 4). A footprint point ``x`` (table plane z = 0) whose
+single footprint points (docs/wrench_hull.md). A footprint point ``x`` (table plane z = 0) whose
 friction force per unit pressure is ``t`` (horizontal, ``|t| <= mu``) contributes::
 
     w(x, t) = [ z_hat + t ;  (x - c) x (z_hat + t) ]      (force; torque about the COM c)

@@ -1,4 +1,4 @@
-"""The parameterised behaviours (DESIGN section 8) and their execution.
+"""The parameterised behaviours (docs/architecture.md, "Extending") and their execution.
 
 A behaviour is a ray chosen from the overhead silhouette: a world direction, an offset of the
 ray from the silhouette centroid (a fraction of the silhouette's half-width across the

@@ -12,7 +12,7 @@ Layout of the compiled model (use the name lookups, not the numbers):
   at its origin); geoms ``object_g0 ...`` with the parts' masses, or the object's explicit
   ``inertial`` when it has one.
 
-Contact settings (DESIGN section 2; measured in docs/sim.md): elliptic friction cones,
+Contact settings (docs/architecture.md, "The world"; measured in docs/sim.md): elliptic friction cones,
 ``impratio`` and no-slip iterations so a stationary object does not creep and a sliding one
 feels Coulomb friction within the documented tolerance.
 """
