@@ -4,10 +4,11 @@ Everything here uses what a real robot would have: the noisy tracker poses, the 
 position and force, and the ray-cast camera's images. The ground truth in a
 :class:`~poke_gym.sim.BehaviourResult` is never read.
 
-Soundness (docs/architecture.md, "Layers"): every constraint moved from the world into the marker frame with
-a measured pose is padded by the pose's error (``sigma_margin`` standard deviations), and the
-table footprint handed to the filter is taken from the *outer* geometry bound, dilated by the
-same margin, so errors widen the sets of possibilities rather than cutting the truth out.
+Soundness (docs/architecture.md, "Layers"): every constraint moved from the world into the
+marker frame with a measured pose is padded by the pose's error (``sigma_margin`` standard
+deviations), and the table footprint handed to the filter is taken from the *outer* geometry
+bound, dilated by the same margin, so errors widen the sets of possibilities rather than
+cutting the truth out.
 """
 
 from __future__ import annotations

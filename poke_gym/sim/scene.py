@@ -12,9 +12,9 @@ Layout of the compiled model (use the name lookups, not the numbers):
   at its origin); geoms ``object_g0 ...`` with the parts' masses, or the object's explicit
   ``inertial`` when it has one.
 
-Contact settings (docs/architecture.md, "The world"; measured in docs/sim.md): elliptic friction cones,
-``impratio`` and no-slip iterations so a stationary object does not creep and a sliding one
-feels Coulomb friction within the documented tolerance.
+Contact settings (docs/architecture.md, "The world"; measured in docs/sim.md): elliptic
+friction cones, ``impratio`` and no-slip iterations so a stationary object does not creep and a
+sliding one feels Coulomb friction within the documented tolerance.
 """
 
 from __future__ import annotations
