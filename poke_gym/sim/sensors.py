@@ -1,8 +1,8 @@
 """Sensors: true readings from the simulation and configurable Gaussian noise on them.
 
 Three sensors (docs/architecture.md, "The world"): the tracker (marker pose), the tip
-position and the 3-axis tip force. Noise is zero-mean Gaussian, independent per axis and per sample; every draw takes
-an explicit ``np.random.Generator``.
+position and the 3-axis tip force. Noise is zero-mean Gaussian, independent per axis and per
+sample; every draw takes an explicit ``np.random.Generator``.
 """
 
 from __future__ import annotations
