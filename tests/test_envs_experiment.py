@@ -2,6 +2,10 @@
 
 from __future__ import annotations
 
+import ast
+import dataclasses
+import re
+
 import numpy as np
 import pytest
 from scipy.spatial import ConvexHull
@@ -328,3 +332,28 @@ def test_experiment_config_refuses_bad_guards(field, bad):
 
     with pytest.raises(ValueError, match=f"ExperimentConfig.{field}"):
         ExperimentConfig(**{field: bad})
+
+
+def _documented_defaults(doc: str) -> dict[str, str]:
+    """{field: default text} from ``name[, name] : default[, default]; meaning`` entries."""
+    out: dict[str, str] = {}
+    for names, defaults in re.findall(r"^    (\w+(?:, \w+)*) : ([^;\n]*);", doc, re.M):
+        keys = names.split(", ")
+        vals = defaults.split(", ") if len(keys) > 1 else [defaults]
+        out.update(zip(keys, vals, strict=True))
+    return out
+
+
+def test_experiment_config_docstring_gives_every_field_and_its_default():
+    cfg = ExperimentConfig()
+    doc = ExperimentConfig.__doc__ or ""
+    documented = _documented_defaults(doc)
+    assert re.search(r"^    estimation : ", doc, re.M)
+    assert set(documented) | {"estimation"} == {f.name for f in dataclasses.fields(cfg)}
+    for name, text in documented.items():
+        literal = re.match(r"\(.*\)|[\w.+-]+", text).group(0)  # the value, without units
+        value = np.pi if literal == "pi" else ast.literal_eval(literal)
+        assert value == getattr(cfg, name), (name, text)
+    est = cfg.estimation  # the estimation entry's words
+    assert (est.half_window, est.degree, est.rotation_noise_frame, est.max_instants,
+            est.matched_force) == (10, 2, "body", 3, True)

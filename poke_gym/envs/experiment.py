@@ -37,66 +37,47 @@ Pose = tuple[NDArray[np.float64], NDArray[np.float64]]
 
 @dataclass(frozen=True)
 class ExperimentConfig:
-    """Settings of the sensor-to-belief glue.
+    """Settings of the sensor-to-belief glue (why each default is what it is: docs/env.md).
 
     Attributes
     ----------
-    estimation : settings of the estimation chain (twist fits, labels, instants), applied
-        to the block-averaged streams. ``matched_force`` is on: each instant's force is the
-        average of the block forces with the weights through which the fitted acceleration
-        averages the true one (the fit window is +-100 ms, the contacts chatter at ~45 Hz
-        and the accelerating slides change the force within a window; with the sample's force
-        they excluded the true mass and mu in 1 of 15 episodes, single instants by 2 delta-l
-        up to 41; with the matched force in none, docs/env.md). ``max_instants`` is 3: a
-        slide's stationary, steady and accelerating instants; a fourth (mostly a topple's)
-        narrowed mu by 6-14% and cost a third of a step at 1024 particles (docs/env.md).
-    block : simulation samples averaged into one (5 x 2 ms: a 100 Hz stream).
-    accel_floor, alpha_floor, force_floor : model-error standard deviations of the linear
-        (m/s^2) and angular (rad/s^2) acceleration and of the tip force (N) of each
-        observation: the simulated contacts vibrate faster than the fit window resolves and
-        the fit's bias is not in its covariance (single-instant errors up to ~0.1 m/s^2 were
-        measured), so observations are made less certain (wider: sound). They are model
-        error (``Observation.force_model_cov``, ``kinematics_model_cov``): they widen each
-        particle's distance (the linear one as ``m^2 accel_floor^2`` for its own mass) but not
-        its normaliser; the angular one enters moving instants only (see
-        ``model_error_split``).
-    twist_sigmas : radius, in standard deviations of the twist fit, of the twist error the
-        hull's friction directions are widened for (``Observation.twist_sigmas``).
-    friction_tolerance : rad, the least widening of the sliding friction directions at moving
-        instants (``Observation.friction_tolerance``: the motion's direction varies within the
-        fit window the force is averaged over; 0 off).
-    motions : motion cases turned into observations; ``"pivoting"`` is left out by default
-        (measured: its instants excluded the true parameters in simulated topples, see
-        docs/env.md). Leaving data out is sound (the belief stays wider).
-    tilt_max : an instant is dropped when the measured body z axis has turned by more than
-        this (rad, plus ``sigma_margin`` times the averaged tracker rotation noise) from its
-        direction at the start of the behaviour. Default pi: off. A tilted object rests on an
-        edge; its footprint (the outer bound placed with the measured pose, cut at the table)
-        is then that edge region, and the flat hulls over it are a superset of the contact.
-        With the floors as model error, keeping tilted instants covered the truth in 60 of 60
-        episodes for all 11 parameters and narrowed mass from 0.67 to 0.55 on the same 30
-        episodes (docs/env.md); 0.02 was the default before.
-    guard : an instant is also dropped when a pivoting or tilted instant lies within this many
-        (block-averaged) samples of it: impacts and rocking inside the fit window bias its
-        accelerations (default 0: the model-error floors cover them, measured as above; 10
-        before). Pivoting instants themselves are left out by ``motions``.
-    transition_guard : a moving instant is also dropped when a resting instant, or a run
-        of refused instants touching one, lies within this many (block-averaged) samples of
-        it: the object starts or stops inside the fit window, and the fit smooths that
-        acceleration step (see ``steady``). Keep it at least ``estimation.half_window`` (the
-        fit's half-width, 10 by default). 0 keeps them. The same guard drops a moving instant
-        with a sample out of tip contact within it (``clear_of``: a slide's end, where
-        the object slides on alone; those instants excluded the truth by 2 delta-l up to 69).
-    command_jump : a moving instant is also dropped when the tip's commanded acceleration
-        changes by more than this (m/s^2, between two simulation steps) within
-        ``transition_guard`` blocks of it (``command_changes``: the robot's own phase
-        changes, e.g. the end of an accelerating push).
-    rock_max : a moving instant is dropped when the object's tilt at some sample of its fit
-        window differs from its tilt at the instant by more than this (rad, plus
-        ``sigma_margin`` times the noise of a difference of two averaged tracker rotations;
-        ``unrocked``: rocking or stick-slip the fit smooths away).
-    free_space : also cut the outer bound with the tip's free space (sound, ~1-2 s a call).
-    workspace : (lo, hi) box around the marker known to contain the object, marker frame, m.
+    estimation : the estimation chain, run on the block-averaged streams (default: +-10
+        sample quadratic fits, body-frame rotation noise, 3 instants, ``matched_force``).
+    block : 5; simulation samples averaged into one (5 x 2 ms: a 100 Hz stream).
+    accel_floor, alpha_floor, force_floor : 0.1 m/s^2, 1.0 rad/s^2, 0.1 N; model-error sd of
+        the linear acceleration, the angular acceleration (moving instants only) and the tip
+        force (:func:`model_error_split`: they widen each particle's distance, not its
+        normaliser).
+    twist_sigmas : 5.0; radius, in sd of the twist fit, of the twist error the hull's
+        friction directions are widened for (``Observation.twist_sigmas``).
+    friction_tolerance : 0.0 rad (off); least widening of the sliding friction directions at
+        moving instants (``Observation.friction_tolerance``).
+    sigma_margin : 4.0; sd of the pose error each marker-frame constraint is padded by.
+    extent : 0.3 m; lever arm that turns the tracker's rotation noise into a displacement.
+    pixel_pad : 1.5; pixels the silhouette's cone is padded by (plus the pose error's angle).
+    top_pad : 0.01 m; cap of the outer bound above the highest seen point.
+    contact_force : 0.3 N; tip force above which the tip is in contact.
+    rest_samples : 50; tracker samples averaged for a resting pose.
+    tilt_max : pi rad (off); an instant whose body z axis has turned further (plus
+        ``sigma_margin`` times the rotation noise) since the behaviour's start is dropped.
+    guard : 0 samples; instants this near a tilted or pivoting instant are dropped too.
+    transition_guard : 10 samples (at least ``estimation.half_window``; 0 keeps them); a
+        moving instant this near a start or stop of the motion, a sample out of tip contact
+        or a command jump is dropped.
+    rock_max : 0.01 rad (plus noise); a moving instant whose fit window holds a larger tilt
+        change is dropped.
+    command_jump : 100.0 m/s^2; a change of the tip's commanded acceleration between two
+        simulation steps above this is a command jump.
+    free_space : False; also cut the outer bound with the tip's free space (sound, ~1-2 s a
+        call).
+    motions : ("stationary", "translating", "rotating"); the motion cases turned into
+        observations (``"pivoting"`` is left out: leaving data out is sound).
+    workspace : ((-0.35, -0.35, -0.4), (0.35, 0.35, 0.1)) m; (lo, hi) box around the marker
+        known to hold the object, marker frame.
+
+    The guards are :mod:`poke_gym.envs.instant_guards` (``untilted`` for ``tilt_max`` and
+    ``guard``, ``steady`` and ``clear_of`` with ``command_changes`` for ``transition_guard``
+    and ``command_jump``, ``unrocked`` for ``rock_max``).
     """
 
     estimation: EstimationSettings = field(default_factory=lambda: EstimationSettings(
