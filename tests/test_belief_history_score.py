@@ -16,8 +16,8 @@ from poke_gym.belief.wrench_gaussian import (
     gaussian_parts,
     gaussian_stack,
 )
-from tests.test_filter import _run
-from tests.test_likelihood import count_calls
+from tests.test_belief_filter import _run
+from tests.test_belief_nearest import count_calls
 
 
 def _loop(f, zv, thr, w, order, sets):
