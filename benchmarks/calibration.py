@@ -238,7 +238,7 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
                   if "marginal" in summary[n]}
         calibration_plot(panels, {n: summary[n]["runs"] - summary[n]["failures"]
                                   for n in panels},
-                         ENV_PARAMS, str(a.plot))
+                         {n: studies[n][1] for n in panels}, str(a.plot))
     print(report(payload))
     return payload
 

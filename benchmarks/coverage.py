@@ -101,10 +101,11 @@ def nominal_band(level: float, n: int, confidence: float = 0.95) -> tuple[float,
 
 
 def calibration_plot(panels: dict[str, dict[str, dict[str, dict[str, float]]]], n_runs:
-                     dict[str, int], names: Sequence[str], path: str) -> None:
+                     dict[str, int], names: dict[str, Sequence[str]], path: str) -> None:
     """PNG: nominal level against actual coverage, one panel per study (``panels[study]
-    [kind][level][name]``), one line per kind (the mean over ``names``) and thin lines per
-    name, with the 95% binomial band a calibrated interval would fall in."""
+    [kind][level][name]``), one line per kind (the mean over the study's ``names[study]``)
+    and thin lines per name, with the 95% binomial band a calibrated interval would fall
+    in."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -116,13 +117,14 @@ def calibration_plot(panels: dict[str, dict[str, dict[str, dict[str, float]]]], 
         band = np.array([nominal_band(x, n_runs[study]) for x in grid])
         ax.fill_between(grid, band[:, 0], band[:, 1], color="0.85", label="calibrated, 95% band")
         ax.plot([0.4, 1.0], [0.4, 1.0], color="0.4", lw=0.8)
+        study_names = names[study]
         for kind, colour in (("marginal", "tab:blue"), ("joint", "tab:red")):
             table = kinds[kind]
             lv = np.array([float(x) for x in table])
-            for n in names:
+            for n in study_names:
                 ax.plot(lv, [table[x][n] for x in table], color=colour, lw=0.6, alpha=0.35)
-            ax.plot(lv, [np.mean([table[x][n] for n in names]) for x in table], "o-",
-                    color=colour, lw=2, label=f"{kind} (mean of {len(names)})")
+            ax.plot(lv, [np.mean([table[x][n] for n in study_names]) for x in table], "o-",
+                    color=colour, lw=2, label=f"{kind} (mean of {len(study_names)})")
         ax.set_xlim(0.45, 1.0)
         ax.set_ylim(0.45, 1.01)
         ax.set_xlabel("nominal level")
