@@ -433,6 +433,39 @@ def test_log_lik_at_scores_points_as_a_fresh_history_pass():
         f.log_lik_at(np.zeros((2, 3)))
 
 
+def _fresh_log_lik(f: BoundedParticleFilter) -> np.ndarray:
+    """Each particle's log-likelihood summed afresh over the filter's history."""
+    fresh = np.zeros(f.n_particles)
+    z = f.coordinates
+    for t, o in enumerate(f.history):
+        fresh += compute_evidence(o, z, t, f.options["jitter"], f._length).log_lik_max
+    return fresh
+
+
+def test_diffusion_horizon_moves_a_random_share_and_keeps_the_history_sums():
+    """With more observations than ``diffusion_horizon`` a diffusion sweep moves
+    ceil(n h / T) particles and leaves the others as they were; the maintained
+    log-likelihoods stay each particle's own history sum. Off (inf) by default."""
+    _, obs, f = _run(41, 64, 6, diffusion_horizon=3)
+    assert BoundedParticleFilter(f.prior, 32, rng=np.random.default_rng(0))._diffused() is None
+    for o in obs[:3]:
+        f.update(o)
+    assert f._diffused() is None  # T = h: every particle
+    for o in obs[3:]:
+        f.update(o)
+    np.testing.assert_allclose(f.log_lik, _fresh_log_lik(f), rtol=1e-12, atol=1e-9)
+    chosen = f._diffused()
+    assert chosen is not None and chosen.sum() == int(np.ceil(64 * 3 / len(obs)))
+    z0 = f.coordinates
+    f._move(np.ones(len(obs)), chosen)
+    assert np.array_equal(f.coordinates[~chosen], z0[~chosen])
+    np.testing.assert_allclose(f.log_lik, _fresh_log_lik(f), rtol=1e-12, atol=1e-9)
+    for bad in (0, -1.0, True, float("nan")):
+        with pytest.raises(ValueError, match="diffusion_horizon"):
+            BoundedParticleFilter(f.prior, 32, rng=np.random.default_rng(0),
+                                  diffusion_horizon=bad)
+
+
 def test_early_rejection_is_exact():
     _, obs, f = _run(42, 64, 4)
     for o in obs:
@@ -614,7 +647,7 @@ def test_failure_inside_maintenance_leaves_belief_untouched(monkeypatch, fail_at
     before = _state_of(f)
     real = filter_module.compute_evidence  # what the update calls
     real_profile = maintenance_module.profile_log_lik  # what the recovery calls
-    real_warm = maintenance_module.profile_log_lik_warm  # what the moves call
+    real_warm = maintenance_module.score_history  # what the moves call
     calls = {"n": 0}
 
     def failing_with(fn):
@@ -627,7 +660,7 @@ def test_failure_inside_maintenance_leaves_belief_untouched(monkeypatch, fail_at
 
     monkeypatch.setattr(filter_module, "compute_evidence", failing_with(real))
     monkeypatch.setattr(maintenance_module, "profile_log_lik", failing_with(real_profile))
-    monkeypatch.setattr(maintenance_module, "profile_log_lik_warm", failing_with(real_warm))
+    monkeypatch.setattr(maintenance_module, "score_history", failing_with(real_warm))
     with pytest.raises(ValueError, match="injected"):
         f.update(obs[1])
     assert calls["n"] >= fail_at  # the failure did happen inside the maintenance
@@ -638,7 +671,7 @@ def test_failure_inside_maintenance_leaves_belief_untouched(monkeypatch, fail_at
     _assert_same_state(before, _state_of(f))
     monkeypatch.setattr(filter_module, "compute_evidence", real)
     monkeypatch.setattr(maintenance_module, "profile_log_lik", real_profile)
-    monkeypatch.setattr(maintenance_module, "profile_log_lik_warm", real_warm)
+    monkeypatch.setattr(maintenance_module, "score_history", real_warm)
     f.update(obs[1])  # and the belief still works afterwards
     assert len(f.history) == 2
 
@@ -795,7 +828,7 @@ def test_cached_intervals_follow_every_change_of_the_belief(tmp_path, monkeypatc
 
     with monkeypatch.context() as m:  # an update that fails inside its moves
         m.setattr(maintenance_module, "profile_log_lik", failing)
-        m.setattr(maintenance_module, "profile_log_lik_warm", failing)
+        m.setattr(maintenance_module, "score_history", failing)
         with pytest.raises(ValueError, match="injected"):
             f.update(obs[2])
     assert np.array_equal(f.interval_array(), kept)
