@@ -1,10 +1,16 @@
-"""What the planners predict the env would observe: the sim's push preview made into the env's
-observations, and the exact closed-loop check.
+"""What the planners predict the env would observe: the sim's push preview of what the robot
+knows, made into the env's observations, and the exact closed-loop check.
 
-:func:`preview_start` is the one place where a decision's preview reads the simulator's true
-object and state (``world.model``, ``world.get_state()``): every fast prediction simulates the
-scene it returns (:func:`push_preview`). Predicting from the belief only (objects built from
-the particles and the geometry bounds, at the tracked pose) replaces that function alone.
+:func:`preview_start` builds the scene every fast prediction of a decision simulates
+(:func:`push_preview`) from what the robot knows only: the object's shape is the env's outer
+geometry bound (``env.geometry``, marker frame) as one convex mesh in a fresh scene
+(:func:`poke_gym.sim.placed_scene.convex_object`, compiled by the scene builder every world
+uses), at the marker pose the tracker last measured at rest (``env.measured_pose``), resting
+on the table, with the tip at rest at its last measured position (``env.measured_tip``); the
+particles' parameters (mass, centre of mass, inertia, friction) are written into its copies
+(:func:`poke_gym.sim.rollout.set_params`). The world's true object, model and state are not
+read; of the world only the robot's own settings are (its behaviour library, motion, tip
+radius, recentring radius and scene settings).
 
 For particles ``thetas`` and push behaviours, :func:`predict_observations` plans every push on
 a :class:`poke_gym.sim.preview.PushPreview` (open loop, the tip ``gap`` before the contact,
@@ -19,9 +25,10 @@ model-error split. Instants without firm contact, or whose motion case the env d
 give none; probes and pushes that miss the object predict no observation.
 
 :func:`simulate_exact` runs one *whole* behaviour closed loop on a copy of the world (a copy of
-its random stream), for checking the fast predictions against what the env would really see.
+its random stream): a privileged diagnostic that reads the world's true object and state, for
+checking the fast predictions against what the env would really see; no decision uses it.
 
-Nothing here changes the env: the world's model and data are only read.
+Nothing here changes the env.
 """
 
 from __future__ import annotations
@@ -42,6 +49,7 @@ from poke_gym.envs.experiment import (
 )
 from poke_gym.estimation.labels import label_motion
 from poke_gym.mechanics.wrench import validate_footprint
+from poke_gym.sim.placed_scene import convex_object, placed_start
 from poke_gym.sim.preview import PreviewInstant, PreviewStart, PushPreview
 from poke_gym.sim.rollout import set_params
 
@@ -62,23 +70,26 @@ __all__ = [
 
 # ------------------------------------------------------------------ the scene simulated
 def preview_start(env: Any) -> PreviewStart:
-    """The scene and start state every fast prediction of a decision simulates.
+    """The scene and start state every fast prediction of a decision simulates: the env's
+    outer geometry bound at the tracker's last resting pose, the tip at its last measured
+    position (module docstring).
 
-    Today: the world's own model (the true object: its shape and, before the particles'
-    parameters are written into copies, its mass properties) in the simulator's current
-    state. This is the only place the planners' predictions read them.
+    The outer bound rather than the inner hull: it holds the object (a sound superset, the
+    shape the env's footprints and centre-of-mass prior already use) and spans a volume from
+    the first overhead view on, while the inner hull is a patch of seen top-surface points
+    until contacts add to it.
 
     Parameters
     ----------
-    env : the unwrapped env (read only).
+    env : the unwrapped env (read only; its ``geometry``, ``measured_pose``,
+        ``measured_tip`` and the world's ``config``).
 
     Returns
     -------
     PreviewStart
     """
-    world = env.world
-    return PreviewStart(model=world.model, index=world.index, state=world.get_state(),
-                        ctrl=world.data.ctrl.copy(), warmstart=world.data.qacc_warmstart.copy())
+    obj = convex_object(env.geometry.outer_vertices(), name="outer_bound")
+    return placed_start(obj, env.measured_pose, env.measured_tip, env.world.config)
 
 
 def push_preview(env: Any, nthread: int = 2) -> PushPreview:
@@ -226,8 +237,9 @@ def simulate_exact(env: Any, index: int, theta: NDArray[np.float64] | None = Non
 
     The copy (``PokeWorld.copy``) has the world's state, random stream (a copy: the env's is
     not advanced) and, if ``theta`` is given, that particle's parameters (``set_params``);
-    the streams become observations by the env's own glue (``result_observations``). A check
-    of the fast predictions: it runs on the true world by design.
+    the streams become observations by the env's own glue (``result_observations``). A
+    privileged diagnostic of the fast predictions: it runs on the true world by design (its
+    true object, state and, without ``theta``, parameters); no planner decision calls it.
 
     Parameters
     ----------

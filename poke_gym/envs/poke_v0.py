@@ -131,6 +131,8 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
 
     - v0 (unreleased; improved in place):
 
+      - ``measured_pose`` and ``measured_tip``: the tracker's last resting pose of the marker
+        and the tip's last measured position (what the planners' predictions start from);
       - an episode lasts ``budget`` experiments whatever ``max_episode_steps`` says (the
         registration's ``TimeLimit`` of 20 is gone; a ``max_episode_steps`` other than
         ``budget`` is an error);
@@ -171,6 +173,7 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
         glue = cfg.experiment
         self.geometry = GeometryBounds(workspace=glue.workspace)
         self._pose = _mean_pose(self.world, self._world_rng, _REST)
+        self._tip = self.world.home  # parked there by the world's reset
         self._views = [self._pose[0].T @ np.array([0.0, 0.0, 1.0])]
         add_view(self.geometry, self.world.silhouette(), self._pose,
                  pose_error(cfg.noise, glue, _REST), glue)
@@ -211,6 +214,7 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
         rest = resting_pose(result, glue.rest_samples)
         if rest is not None:
             self._pose = rest
+        self._tip = result.tip_pos[-glue.rest_samples:].mean(axis=0)
         if rest is not None and self._new_viewpoint(rest[0]):
             try:
                 add_view(self.geometry, self.world.silhouette(), rest,
@@ -227,6 +231,30 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
         terminated = bool(max(ratios.values()) < cfg.width_tolerance)
         truncated = bool(self._steps >= cfg.budget and not terminated)
         return self._obs(), reward, terminated, truncated, self._info(terms, unstable=False)
+
+    # ------------------------------------------------------------------ what is measured
+    @property
+    def measured_pose(self) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The marker pose the tracker last measured at rest (a copy).
+
+        ``(R (3, 3) world-from-marker, p (3,) world, m)``: the mean of the reset's tracker
+        readings, then of the last ``rest_samples`` readings of every experiment that ended
+        with the object at rest (``poke_gym.envs.experiment.resting_pose``); after one that
+        ended with it still moving, the pose before. The pose the env's own geometry views
+        use; the simulator's true pose is never returned.
+        """
+        if self.world is None:
+            raise RuntimeError("UnknownObjectPoke: call reset() before measured_pose")
+        return self._pose[0].copy(), self._pose[1].copy()
+
+    @property
+    def measured_tip(self) -> NDArray[np.float64]:
+        """(3,) tip position at the end of the last experiment, world, m (a copy): the mean of
+        its last ``rest_samples`` noisy tip readings; at reset the park position the world's
+        reset commands (``PokeWorld.home``)."""
+        if self.world is None:
+            raise RuntimeError("UnknownObjectPoke: call reset() before measured_tip")
+        return np.array(self._tip, dtype=np.float64)
 
     # ------------------------------------------------------------------ pieces
     def _new_viewpoint(self, rot: NDArray[np.float64]) -> bool:
