@@ -92,11 +92,14 @@ def preview_start(env: Any) -> PreviewStart:
     return placed_start(obj, env.measured_pose, env.measured_tip, env.world.config)
 
 
-def push_preview(env: Any, nthread: int = 2) -> PushPreview:
-    """A :class:`PushPreview` of :func:`preview_start` with the world's behaviour settings
-    (its motion, tip radius and recentring radius: the robot's own, not the object's)."""
+def push_preview(env: Any, nthread: int = 2, start: PreviewStart | None = None
+                 ) -> PushPreview:
+    """A :class:`PushPreview` of ``start`` (default :func:`preview_start`; a check of the
+    previews may pass the world's own, ``PreviewStart.of_world``) with the world's behaviour
+    settings (its motion, tip radius and recentring radius: the robot's own, not the
+    object's)."""
     world = env.world
-    return PushPreview(preview_start(env), motion=world.motion,
+    return PushPreview(start or preview_start(env), motion=world.motion,
                        tip_radius=world.config.tip_radius,
                        recentre_radius=world.recentre_radius, nthread=nthread)
 

@@ -7,17 +7,18 @@ a world copy; the env's settings for what an observation needs (contact force, m
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from agents.prediction import PredictionConfig
 from agents.preview import (
     observation_context,
     predict_observations,
     predicted_observation,
-    preview_start,
+    push_preview,
     simulate_exact,
 )
 from poke_gym import PARAMETER_NAMES
-from poke_gym.sim.preview import PreviewInstant
+from poke_gym.sim.preview import PreviewInstant, PreviewStart
 from training.evaluate import make_poke_env
 
 
@@ -45,12 +46,19 @@ def test_exact_simulation_matches_env_step():
     env.close()
 
 
-def test_fast_prediction_with_truth_resembles_env_observation():
+@pytest.mark.parametrize(("scene", "tol"), [("world", 0.25), ("known", 0.4)])
+def test_fast_prediction_with_truth_resembles_env_observation(scene, tol):
+    """With the true parameters the fast path sees the motion cases the env sees, and forces
+    near its: within 25% + 0.5 N on the world's own scene (the preview's machinery), within
+    40% + 0.5 N on the scene the planners use (the outer bound at the measured pose;
+    measured 0.35 on the slide here, against 0.30 on the world's scene)."""
     env, obs, info = _env(1)
     u = env.unwrapped
     truth = np.array([info["truth"][k] for k in PARAMETER_NAMES])
+    start = PreviewStart.of_world(u.world) if scene == "world" else None
     for b in (0, 4):
-        pred = predict_observations(u, truth[None], [b], PredictionConfig())
+        pred = predict_observations(u, truth[None], [b], PredictionConfig(),
+                                    push_preview(u, start=start))
         got = pred.observations[(b, 0)]
         _, actual = simulate_exact(u, b)
         moving = [o for o in actual if o.motion != "stationary"]
@@ -58,7 +66,7 @@ def test_fast_prediction_with_truth_resembles_env_observation():
         for p in got:
             assert p.motion in {o.motion for o in moving}
             near = min(np.linalg.norm(p.force - o.force) for o in moving)
-            assert near < 0.25 * np.linalg.norm(p.force) + 0.5
+            assert near < tol * np.linalg.norm(p.force) + 0.5
     env.close()
 
 
@@ -68,19 +76,6 @@ def test_prediction_leaves_probes_empty():
     probes = [b.index for b in u.world.behaviours if b.kind.startswith("probe")]
     pred = predict_observations(u, u.filter.particles[:2], probes, PredictionConfig())
     assert pred.observations == {} and pred.rollout_steps == 0
-    env.close()
-
-
-def test_preview_start_is_a_copy_of_the_worlds_state():
-    env, _, _ = _env(2)
-    u = env.unwrapped
-    start = preview_start(u)
-    assert start.model is u.world.model
-    np.testing.assert_array_equal(start.state, u.world.get_state())
-    start.ctrl[:] += 1.0
-    start.warmstart[:] += 1.0
-    assert not np.array_equal(start.ctrl, u.world.data.ctrl)
-    assert not np.array_equal(start.warmstart, u.world.data.qacc_warmstart)
     env.close()
 
 

@@ -22,9 +22,8 @@ def _world(seed: int = 2, family: str = "box") -> PokeWorld:
 
 
 def _preview(world: PokeWorld) -> PushPreview:
-    start = PreviewStart(world.model, world.index, world.get_state(), world.data.ctrl.copy(),
-                         world.data.qacc_warmstart.copy())
-    return PushPreview(start, motion=world.motion, tip_radius=world.config.tip_radius,
+    return PushPreview(PreviewStart.of_world(world), motion=world.motion,
+                       tip_radius=world.config.tip_radius,
                        recentre_radius=world.recentre_radius)
 
 
@@ -112,8 +111,7 @@ def test_slope_weights_reproduce_the_least_squares_slope():
 
 def test_bad_settings_raise():
     world = _world()
-    start = PreviewStart(world.model, world.index, world.get_state(), world.data.ctrl,
-                         world.data.qacc_warmstart)
+    start = PreviewStart.of_world(world)
     with pytest.raises(ValueError, match="nthread"):
         PushPreview(start, motion=world.motion, tip_radius=0.005, recentre_radius=0.1,
                     nthread=0)

@@ -46,7 +46,7 @@ from poke_gym.sim.rollout import STATE_SPEC, batch_rollout, particle_models, sta
 from poke_gym.sim.scene import SceneIndex
 from poke_gym.sim.sensors import tip_contact
 from poke_gym.sim.shapes import quat_to_mat, quat_to_mats, rotate_rows
-from poke_gym.sim.world import data_at, overhead_view, recentre
+from poke_gym.sim.world import PokeWorld, data_at, overhead_view, recentre
 
 __all__ = ["PreviewInstant", "PreviewRun", "PreviewStart", "Push", "PushPreview",
            "slope_weights"]
@@ -73,6 +73,14 @@ class PreviewStart:
     state: NDArray[np.float64]
     ctrl: NDArray[np.float64]
     warmstart: NDArray[np.float64]
+
+    @classmethod
+    def of_world(cls, world: PokeWorld) -> PreviewStart:
+        """The world's own scene in its current state: privileged (the true object, pose and
+        solver state), for checking previews against the world; the planners' predictions
+        start from what the robot knows instead (``agents.preview.preview_start``)."""
+        return cls(model=world.model, index=world.index, state=world.get_state(),
+                   ctrl=world.data.ctrl.copy(), warmstart=world.data.qacc_warmstart.copy())
 
 
 @dataclass(frozen=True)
