@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from agents.preview import predict_observations, push_preview
+from agents.preview import SHAPES, predict_observations, preview_start, push_preview
 from agents.representatives import choose_representatives, contour
 from poke_gym.belief.observation import Observation
 from poke_gym.belief.state import scored_subset
@@ -69,6 +69,9 @@ class PredictionConfig:
         particle whose centre of mass makes the resting object fall over contradicts what the
         env already shows.
     rest_steps : steps of that check (held tip, no push).
+    shape : the object hypothesis simulated (``agents.preview.SHAPES``): ``"inner_extruded"``
+        (the inner hull and its shadow on the table) or ``"outer"`` (the outer bound); see
+        :func:`agents.preview.shape_vertices`.
     """
 
     n_representatives: int = 5
@@ -84,6 +87,7 @@ class PredictionConfig:
     label_band: float = 1.25
     rest_check: bool = True
     rest_steps: int = 50
+    shape: str = "inner_extruded"
 
     def __post_init__(self) -> None:
         if not 1 <= int(self.n_representatives) <= 8:
@@ -106,6 +110,9 @@ class PredictionConfig:
             raise ValueError("PredictionConfig: label_band must be finite and >= 1")
         if int(self.rest_steps) < 1:
             raise ValueError("PredictionConfig: rest_steps must be >= 1")
+        if self.shape not in SHAPES:
+            raise ValueError(f"PredictionConfig: shape must be one of {SHAPES}, got "
+                             f"{self.shape!r}")
 
 
 @dataclass
@@ -204,7 +211,7 @@ def predict_ratios(env: Any, config: PredictionConfig | None = None,
     if world is None or belief is None:
         raise ValueError("predict_ratios: the env has not been reset (no world or filter)")
     ll, theta = belief.log_lik, belief.particles
-    preview = push_preview(env, cfg.nthread)
+    preview = push_preview(env, cfg.nthread, preview_start(env, cfg.shape))
     reps, rest_steps, rest_seconds = choose_representatives(
         ll, theta, cfg.n_representatives, cfg.level, preview if cfg.rest_check else None,
         cfg.rest_steps)

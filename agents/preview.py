@@ -2,15 +2,16 @@
 knows, made into the env's observations, and the exact closed-loop check.
 
 :func:`preview_start` builds the scene every fast prediction of a decision simulates
-(:func:`push_preview`) from what the robot knows only: the object's shape is the env's outer
-geometry bound (``env.geometry``, marker frame) as one convex mesh in a fresh scene
-(:func:`poke_gym.sim.placed_scene.convex_object`, compiled by the scene builder every world
-uses), at the marker pose the tracker last measured at rest (``env.measured_pose``), resting
-on the table, with the tip at rest at its last measured position (``env.measured_tip``); the
-particles' parameters (mass, centre of mass, inertia, friction) are written into its copies
-(:func:`poke_gym.sim.rollout.set_params`). The world's true object, model and state are not
-read; of the world only the robot's own settings are (its behaviour library, motion, tip
-radius, recentring radius and scene settings).
+(:func:`push_preview`) from what the robot knows only: the object's shape is a hypothesis
+from the env's geometry bounds (``env.geometry``, marker frame; :func:`shape_vertices`: by
+default the inner hull extruded to the table, or the outer bound) as one convex mesh in a
+fresh scene (:func:`poke_gym.sim.placed_scene.convex_object`, compiled by the scene builder
+every world uses), at the marker pose the tracker last measured at rest
+(``env.measured_pose``), resting on the table, with the tip at rest at its last measured
+position (``env.measured_tip``); the particles' parameters (mass, centre of mass, inertia,
+friction) are written into its copies (:func:`poke_gym.sim.rollout.set_params`). The world's
+true object, model and state are not read; of the world only the robot's own settings are
+(its behaviour library, motion, tip radius, recentring radius and scene settings).
 
 For particles ``thetas`` and push behaviours, :func:`predict_observations` plans every push on
 a :class:`poke_gym.sim.preview.PushPreview` (open loop, the tip ``gap`` before the contact,
@@ -49,6 +50,7 @@ from poke_gym.envs.experiment import (
 )
 from poke_gym.estimation.labels import label_motion
 from poke_gym.mechanics.wrench import validate_footprint
+from poke_gym.sim.mjcf import hull_vertices
 from poke_gym.sim.placed_scene import convex_object, placed_start
 from poke_gym.sim.preview import PreviewInstant, PreviewStart, PushPreview
 from poke_gym.sim.rollout import set_params
@@ -57,6 +59,7 @@ if TYPE_CHECKING:
     from agents.prediction import PredictionConfig
 
 __all__ = [
+    "SHAPES",
     "ObservationContext",
     "PushPredictions",
     "observation_context",
@@ -64,31 +67,66 @@ __all__ = [
     "predicted_observation",
     "preview_start",
     "push_preview",
+    "shape_vertices",
     "simulate_exact",
 ]
 
 
 # ------------------------------------------------------------------ the scene simulated
-def preview_start(env: Any) -> PreviewStart:
-    """The scene and start state every fast prediction of a decision simulates: the env's
-    outer geometry bound at the tracker's last resting pose, the tip at its last measured
-    position (module docstring).
+SHAPES: tuple[str, ...] = ("inner_extruded", "outer")
+"""The object hypotheses a preview may simulate (:func:`shape_vertices`)."""
 
-    The outer bound rather than the inner hull: it holds the object (a sound superset, the
-    shape the env's footprints and centre-of-mass prior already use) and spans a volume from
-    the first overhead view on, while the inner hull is a patch of seen top-surface points
-    until contacts add to it.
+
+def shape_vertices(env: Any, shape: str = "inner_extruded") -> NDArray[np.float64]:
+    """(v, 3) vertices of the convex object a decision's previews simulate, marker frame, m.
+
+    - ``"inner_extruded"``: the inner hull (the seen surface points and the contacts) together
+      with its vertical shadow on the table at the measured pose (the object rests on the
+      table, so it reaches down to it); the outer bound instead while that has no volume;
+    - ``"outer"``: the outer bound (a sound superset: the shape the env's footprints and
+      centre-of-mass prior use; from an overhead camera it is the silhouette's perspective
+      cone, wider at the table than the object, docs/planners.md).
+
+    Parameters
+    ----------
+    env : the unwrapped env (its ``geometry`` and ``measured_pose``; read only).
+    shape : one of :data:`SHAPES`.
+
+    Returns
+    -------
+    (v >= 4, 3) vertices.
+    """
+    if shape not in SHAPES:
+        raise ValueError(f"shape_vertices: shape must be one of {SHAPES}, got {shape!r}")
+    geom = env.geometry
+    points = geom.inner_vertices()
+    if shape == "inner_extruded" and len(points):
+        rot, pos = env.measured_pose
+        shadow = points @ rot.T + pos
+        shadow[:, 2] = 0.0
+        try:
+            return hull_vertices("inner_extruded", np.vstack([points, (shadow - pos) @ rot]))
+        except ValueError:  # flat or too few points: no volume yet
+            pass
+    return geom.outer_vertices()
+
+
+def preview_start(env: Any, shape: str = "inner_extruded") -> PreviewStart:
+    """The scene and start state every fast prediction of a decision simulates: the object
+    hypothesis ``shape`` (:func:`shape_vertices`) at the tracker's last resting pose, the
+    tip at its last measured position (module docstring).
 
     Parameters
     ----------
     env : the unwrapped env (read only; its ``geometry``, ``measured_pose``,
         ``measured_tip`` and the world's ``config``).
+    shape : one of :data:`SHAPES`.
 
     Returns
     -------
     PreviewStart
     """
-    obj = convex_object(env.geometry.outer_vertices(), name="outer_bound")
+    obj = convex_object(shape_vertices(env, shape), name=shape)
     return placed_start(obj, env.measured_pose, env.measured_tip, env.world.config)
 
 
@@ -218,7 +256,7 @@ def predict_observations(env: Any, thetas: NDArray[np.float64], behaviours: list
     n_b = len(world.behaviours)
     if any(not 0 <= int(i) < n_b for i in behaviours):
         raise ValueError(f"predict_observations: behaviour indices must be in 0..{n_b - 1}")
-    prev = preview or push_preview(env, config.nthread)
+    prev = preview or push_preview(env, config.nthread, preview_start(env, config.shape))
     view = prev.view()
     pushes = [p for p in (prev.plan_push(world.behaviours[int(i)], view, config.gap,
                                          config.push_fraction) for i in behaviours)

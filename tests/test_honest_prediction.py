@@ -11,12 +11,14 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 import pytest
+from scipy.spatial import ConvexHull
 
 from agents.dominance import DominanceAgent
 from agents.heuristic import HeuristicAgent
 from agents.info_gain import InfoGainAgent
 from agents.prediction import PredictionConfig
-from agents.preview import preview_start
+from agents.preview import SHAPES, preview_start, shape_vertices
+from poke_gym.geometry.polytope import hull_volume
 from poke_gym.sim import PokeWorld, random_object
 from poke_gym.sim.placed_scene import convex_object, placed_start
 from poke_gym.sim.rollout import STATE_SPEC
@@ -82,12 +84,13 @@ def test_decisions_do_not_depend_on_the_true_object(cls):
     env.close()
 
 
-def test_preview_start_is_the_outer_bound_at_the_measured_pose():
+@pytest.mark.parametrize("shape", SHAPES)
+def test_preview_start_is_the_shape_at_the_measured_pose(shape):
     env = make_poke_env("box-0", n_particles=16, experiments=2)
     env.reset(seed=2)
     env.step(4)
     u = env.unwrapped
-    start = preview_start(u)
+    start = preview_start(u, shape)
     assert start.model is not u.world.model
     data = mujoco.MjData(start.model)
     mujoco.mj_setState(start.model, data, start.state, STATE_SPEC)
@@ -96,10 +99,32 @@ def test_preview_start_is_the_outer_bound_at_the_measured_pose():
     ix = start.index
     np.testing.assert_allclose(quat_to_mat(data.xquat[ix.body]), rot, atol=1e-9)
     np.testing.assert_allclose(data.xpos[ix.body][:2], pos[:2], atol=1e-12)
-    placed = u.geometry.outer_vertices() @ rot.T + data.xpos[ix.body]
+    placed = shape_vertices(u, shape) @ rot.T + data.xpos[ix.body]
     assert abs(placed[:, 2].min()) < 1e-9  # resting on the table
     np.testing.assert_allclose(data.qpos[ix.tip_qpos], u.measured_tip, atol=1e-12)
     assert not np.any(start.warmstart)
+    env.close()
+
+
+def test_extruded_inner_hull_lies_between_the_bounds():
+    """It holds every inner point, reaches the table at the measured pose and stays inside
+    the outer bound (checked against the bounds' own half-spaces)."""
+    env = make_poke_env("cylinder-0", n_particles=16, experiments=2)
+    env.reset(seed=0)
+    env.step(0)
+    u = env.unwrapped
+    verts = shape_vertices(u, "inner_extruded")
+    hull = ConvexHull(verts)
+    inner = u.geometry.inner_vertices()
+    assert np.all(inner @ hull.equations[:, :3].T + hull.equations[:, 3] <= 1e-9)
+    normals, offsets = u.geometry.outer_halfspaces()
+    assert np.all(verts @ normals.T <= offsets + 1e-9)
+    rot, pos = u.measured_pose
+    assert abs((verts @ rot.T + pos)[:, 2].min()) < 1e-12
+    assert hull.volume > hull_volume(inner)
+    np.testing.assert_array_equal(shape_vertices(u, "outer"), u.geometry.outer_vertices())
+    with pytest.raises(ValueError, match="shape"):
+        shape_vertices(u, "true")
     env.close()
 
 
