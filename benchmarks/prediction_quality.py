@@ -8,9 +8,12 @@ distribution) is compared with the decrease the push really produces: the env is
 and stepped once per push (same random streams), ``info["reward_terms"]["width"]``. Prints the
 Spearman rank correlation per belief and their mean.
 
-Run it with a tree's own interpreter from that tree to measure that tree's prediction::
+``--shape`` sets ``PredictionConfig.shape`` (the object hypothesis the previews simulate).
+Another tree's prediction is measured by running this file with that tree on the path, e.g.
+``PYTHONPATH=/work/main /work/main/.venv/bin/python benchmarks/prediction_quality.py``
+(without ``--shape`` where the config has none)::
 
-    python -m benchmarks.prediction_quality --particles 64 --pushes 12
+    python -m benchmarks.prediction_quality --seeds 0,1 --particles 64 --pushes 12
 """
 
 from __future__ import annotations
@@ -37,7 +40,8 @@ def push_subset(world: Any, n: int) -> list[int]:
     return [pushes[i] for i in pick]
 
 
-def belief_quality(object_name: str, seed: int, warm: list[int], particles: int, n_pushes: int
+def belief_quality(object_name: str, seed: int, warm: list[int], particles: int, n_pushes: int,
+                   shape: str | None = None
                    ) -> tuple[float, NDArray[np.float64], NDArray[np.float64]]:
     """Spearman correlation of predicted and realised gains at one belief, and the gains."""
     env = make_poke_env(object_name, n_particles=particles, experiments=len(warm) + 2)
@@ -46,7 +50,8 @@ def belief_quality(object_name: str, seed: int, warm: list[int], particles: int,
         env.step(a)
     u = env.unwrapped
     pushes = push_subset(u.world, n_pushes)
-    table = predict_ratios(u, PredictionConfig(behaviours=tuple(pushes)))
+    extra = {} if shape is None else {"shape": shape}
+    table = predict_ratios(u, PredictionConfig(behaviours=tuple(pushes), **extra))
     util = PredictivePlanner().utilities(table)
     lo, hi = possibility_expectation_bounds(util.T, table.contour)
     mid = 0.5 * (np.asarray(lo, float) + np.asarray(hi, float))
@@ -66,26 +71,30 @@ def belief_quality(object_name: str, seed: int, warm: list[int], particles: int,
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--objects", default="box-0,cylinder-0,prism-0,composite-0")
-    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--seeds", default="0", help="env seeds, comma-separated")
     p.add_argument("--warm", default="1,2,3", help="experiments run before each belief")
     p.add_argument("--warm-actions", default="0,20,4,24",
                    help="the pushes run to reach a belief, in order")
     p.add_argument("--particles", type=int, default=64)
     p.add_argument("--pushes", type=int, default=12)
+    p.add_argument("--shape", default=None,
+                   help="PredictionConfig.shape (default: the config's own default)")
     args = p.parse_args(argv)
     actions = [int(a) for a in args.warm_actions.split(",")]
     rhos = []
-    print(f"{'object':12s} {'warm':>4s} {'spearman':>8s} {'pred range':>16s} "
+    print(f"{'object':12s} {'seed':>4s} {'warm':>4s} {'spearman':>8s} {'pred range':>16s} "
           f"{'real range':>16s} {'s':>5s}")
-    for name in args.objects.split(","):
-        for n in (int(w) for w in args.warm.split(",")):
-            t0 = time.perf_counter()
-            rho, pred, real = belief_quality(name, args.seed, actions[:n], args.particles,
-                                             args.pushes)
-            rhos.append(rho)
-            print(f"{name:12s} {n:4d} {rho:8.3f} {pred.min():7.3f}..{pred.max():7.3f} "
-                  f"{real.min():7.3f}..{real.max():7.3f} {time.perf_counter() - t0:5.0f}",
-                  flush=True)
+    for seed in (int(x) for x in args.seeds.split(",")):
+        for name in args.objects.split(","):
+            for n in (int(w) for w in args.warm.split(",")):
+                t0 = time.perf_counter()
+                rho, pred, real = belief_quality(name, seed, actions[:n], args.particles,
+                                                 args.pushes, args.shape)
+                rhos.append(rho)
+                print(f"{name:12s} {seed:4d} {n:4d} {rho:8.3f} "
+                      f"{pred.min():7.3f}..{pred.max():7.3f} "
+                      f"{real.min():7.3f}..{real.max():7.3f} {time.perf_counter() - t0:5.0f}",
+                      flush=True)
     print(f"mean Spearman over {len(rhos)} beliefs: {np.nanmean(rhos):.3f} "
           f"(median {np.nanmedian(rhos):.3f})")
 
