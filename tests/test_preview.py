@@ -50,8 +50,9 @@ def test_exact_simulation_matches_env_step():
 def test_fast_prediction_with_truth_resembles_env_observation(scene, tol):
     """With the true parameters the fast path sees the motion cases the env sees, and forces
     near its: within 25% + 0.5 N on the world's own scene (the preview's machinery), within
-    40% + 0.5 N on the scene the planners use (the outer bound at the measured pose;
-    measured 0.35 on the slide here, against 0.30 on the world's scene)."""
+    40% + 0.5 N on the scene the planners use (the default hypothesis at the measured pose;
+    on the centred slide's second instant measured 0.32 there, 0.35 with the outer bound,
+    against 0.30 on the world's scene)."""
     env, obs, info = _env(1)
     u = env.unwrapped
     truth = np.array([info["truth"][k] for k in PARAMETER_NAMES])
