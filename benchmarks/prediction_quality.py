@@ -6,14 +6,15 @@ subset (the midpoint of the expected-utility bounds of the planners' default uti
 :meth:`agents.planner.PredictivePlanner.utilities`, over the representatives' possibility
 distribution) is compared with the decrease the push really produces: the env is deep-copied
 and stepped once per push (same random streams), ``info["reward_terms"]["width"]``. Prints the
-Spearman rank correlation per belief and their mean.
+Spearman rank correlation per belief and their mean; ``--json OUT`` writes them with both
+gains of every push (a correlation that is undefined, constant gains, is ``null``).
 
 ``--shape`` sets ``PredictionConfig.shape`` (the object hypothesis the previews simulate).
 Another tree's prediction is measured by running this file with that tree on the path, e.g.
 ``PYTHONPATH=/work/main /work/main/.venv/bin/python benchmarks/prediction_quality.py``
 (without ``--shape`` where the config has none)::
 
-    python -m benchmarks.prediction_quality --seeds 0,1 --particles 64 --pushes 12
+    python -m benchmarks.prediction_quality --seeds 0,1 --particles 64 --pushes 12 [--json OUT]
 """
 
 from __future__ import annotations
@@ -30,6 +31,7 @@ from scipy.stats import spearmanr
 from agents.planner import PredictivePlanner
 from agents.prediction import PredictionConfig, predict_ratios
 from poke_gym.belief.credal import possibility_expectation_bounds
+from training import results_io
 from training.evaluate import make_poke_env
 
 
@@ -67,6 +69,9 @@ def belief_quality(object_name: str, seed: int, warm: list[int], particles: int,
     return rho, predicted, np.asarray(realised)
 
 
+def _finite(x: float) -> float | None:
+    return float(x) if np.isfinite(x) else None
+
 
 def main(argv: list[str] | None = None) -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
@@ -79,9 +84,10 @@ def main(argv: list[str] | None = None) -> None:
     p.add_argument("--pushes", type=int, default=12)
     p.add_argument("--shape", default=None,
                    help="PredictionConfig.shape (default: the config's own default)")
+    p.add_argument("--json", default=None, help="write the per-belief results here")
     args = p.parse_args(argv)
     actions = [int(a) for a in args.warm_actions.split(",")]
-    rhos = []
+    rhos, rows = [], []
     print(f"{'object':12s} {'seed':>4s} {'warm':>4s} {'spearman':>8s} {'pred range':>16s} "
           f"{'real range':>16s} {'s':>5s}")
     for seed in (int(x) for x in args.seeds.split(",")):
@@ -91,12 +97,18 @@ def main(argv: list[str] | None = None) -> None:
                 rho, pred, real = belief_quality(name, seed, actions[:n], args.particles,
                                                  args.pushes, args.shape)
                 rhos.append(rho)
+                rows.append({"object": name, "seed": seed, "warm": n, "spearman": _finite(rho),
+                             "predicted": pred.tolist(), "realised": real.tolist()})
                 print(f"{name:12s} {seed:4d} {n:4d} {rho:8.3f} "
                       f"{pred.min():7.3f}..{pred.max():7.3f} "
                       f"{real.min():7.3f}..{real.max():7.3f} {time.perf_counter() - t0:5.0f}",
                       flush=True)
     print(f"mean Spearman over {len(rhos)} beliefs: {np.nanmean(rhos):.3f} "
           f"(median {np.nanmedian(rhos):.3f})")
+    if args.json:
+        results_io.write_json(args.json, {
+            "args": vars(args), "mean_spearman": _finite(np.nanmean(rhos)),
+            "median_spearman": _finite(np.nanmedian(rhos)), "beliefs": rows})
 
 
 if __name__ == "__main__":
