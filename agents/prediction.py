@@ -167,9 +167,10 @@ def hypothetical_ratios(belief: Any, observations: list[Observation], level: flo
     (``BeliefState.interval_array``), with the population weighted by the gain alone
     (``placement_weights=False``: the SMC placement weights are left out; every particle not
     scored is given the smallest gain of the scored ones). With every particle scored, no
-    new observation and equal SMC weights these are the filter's own ratios (tested);
-    thinned to ``max_particles`` they are not (measured narrower on every parameter for two
-    beliefs, com_z 0.49 against 0.63), and planners compare them across behaviours,
+    new observation and equal SMC weights these are the ratios of the filter's own belief
+    without its searched edge points (a what-if's likelihood is not searched), the filter's
+    own at the prior (tested); after data, and thinned to ``max_particles``, they are not
+    (docs/planners.md, measured), and planners compare them across behaviours,
     ``GainTable.current`` included.
 
     Parameters
