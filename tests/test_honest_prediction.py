@@ -17,10 +17,11 @@ from agents.dominance import DominanceAgent
 from agents.heuristic import HeuristicAgent
 from agents.info_gain import InfoGainAgent
 from agents.prediction import PredictionConfig
-from agents.preview import SHAPES, preview_start, shape_vertices
+from agents.preview import SHAPES, predict_observations, preview_start, push_preview, shape_vertices
 from poke_gym.geometry.polytope import hull_volume
 from poke_gym.sim import PokeWorld, random_object
 from poke_gym.sim.placed_scene import convex_object, placed_start
+from poke_gym.sim.preview import PreviewStart
 from poke_gym.sim.rollout import STATE_SPEC
 from poke_gym.sim.shapes import quat_to_mat
 from training.evaluate import make_poke_env
@@ -51,6 +52,11 @@ def _decision(agent, env, obs, info):
     return action, agent.last_utilities.copy(), t.ratios.copy(), t.n_obs.copy()
 
 
+def _forces(pred) -> list[bytes]:
+    return [o.force.tobytes() for key in sorted(pred.observations)
+            for o in pred.observations[key]]
+
+
 def _same(a, b) -> None:
     assert a[0] == b[0]
     for x, y in zip(a[1:], b[1:], strict=True):
@@ -79,6 +85,11 @@ def test_decisions_do_not_depend_on_the_true_object(cls):
         assert not np.allclose(other.truth()["mass"], world.truth()["mass"])
         u.world = other
         _same(_decision(agent, env, obs, info), honest)
+        # the swap has teeth: a preview of the other world's own scene predicts otherwise
+        theta, pushes = u.filter.particles[:2], [0, 4, 22]
+        own = predict_observations(u, theta, pushes, SCREEN,
+                                   push_preview(u, start=PreviewStart.of_world(other)))
+        assert _forces(own) != _forces(predict_observations(u, theta, pushes, SCREEN))
     finally:
         u.world = world
     env.close()
