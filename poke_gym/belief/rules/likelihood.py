@@ -4,13 +4,17 @@ Each particle accumulates its profile log-likelihood ``l_k = sum_t log L_max(o_t
 belief is the consonant belief function whose contour is the relative likelihood
 ``pi_k = exp(l_k - max_j l_j)`` (Shafer 1976; Wasserman 1990; Denoeux 2014): the upper
 probability of ``{k}`` is ``pi_k``, its lower probability ``1 - max_{j != k} pi_j`` (zero unless
-``k`` is the unique maximiser). A parameter's credal interval is an outer bound of the
-projection of the likelihood-ratio (Wilks) region ``-2 (l_k - l_max) <= chi2_1(level)``: the
-range over the particles of a larger likelihood region (``region_dof``, see
-:class:`LikelihoodRule`), padded outward by the local particle spacing at the region's edges
-(:func:`edge_spacing`), at least a floor in population standard deviations
-(:func:`spacing_margin`), and clipped to the prior's support. Its coverage is measured
-(``benchmarks.filter_study``, ``benchmarks.env_coverage``, ``training.fit_log``), not assumed.
+``k`` is the unique maximiser). A parameter's marginal credal interval (``joint=False``, the
+filter's default) outer-bounds the projection of the profile-likelihood (Wilks) region
+``-2 (l_k - l_max) <= chi2_1(level)``: the range of the particles in that region, joined with
+the edge points the profile search found in it (``belief.edges``,
+:class:`~poke_gym.belief.profile.ProfileSearch`), padded outward by the larger of the local
+particle spacing at the region's edges (:func:`edge_spacing`) and the search's resolution
+there (for a parameter not searched, a floor in population standard deviations instead:
+:func:`spacing_margin`). The joint interval (``joint=True``) is built the same way on the
+joint region ``chi2_{region_dof}(level)``, with the floor. Both are clipped to the prior's
+support (docs/calibration.md). Their coverage is measured (``benchmarks.calibration``,
+``benchmarks.filter_study``, ``benchmarks.env_coverage``, ``training.fit_log``), not assumed.
 """
 
 from __future__ import annotations
@@ -136,25 +140,24 @@ class LikelihoodRule(LogLikRule):
     ----------
     min_region : minimum number of particles the Wilks region is taken to contain (the best
         ones are added when fewer qualify).
-    region_dof : the particles whose range bounds a parameter's interval are those with
-        ``-2 (l - l_max) <= chi2_{region_dof}(level)`` (default 11, the number of parameters),
-        a superset of the Wilks region (``region_dof = 1``). The Wilks region's projection on
-        one coordinate is reached only by its rare particles near the boundary; the larger
-        region holds particles around that boundary, so its particles' range is an outer
-        bound of the Wilks interval far more often than the range of the few particles
-        inside it (the filter then pads it outward as well).
+    region_dof : the joint credal set (``joint=True``) is the region
+        ``-2 (l - l_max) <= chi2_{region_dof}(level)`` (default 11, the number of
+        parameters), a superset of the Wilks region of the marginal intervals
+        (``chi2_1``); its projection is never narrower than a marginal interval.
     slack : further room added to that threshold (>= 0).
-    edge_gaps, edge_factor, sd_floor, weak_sd_floor : the margin (:meth:`margin`) per side
-        is the larger of ``edge_factor`` times the :func:`edge_spacing` of the region's
-        particles over their ``edge_gaps`` outermost gaps and a floor of ``sd_floor``
-        weighted population standard deviations (``weak_sd_floor`` for the coordinates
-        marked weak: the filter marks the inertia terms). The spacing covers the gap between
-        the region's outermost particle and its edge where the particles fill the region;
-        where the data identify a coordinate weakly the likelihood region reaches past the
-        particle cloud (the particles follow the prior there), which the floor covers.
-        Measured in docs/filter_rules.md, "Interval margin": 0.5 sd sufficed for mass, mu and
-        the COM in every study; the inertia terms needed 3 sd (synthetic study: ixy covered
-        in 66% of 50 seeds with 0.5 sd, 94% with 3 sd).
+    edge_gaps, edge_factor, sd_floor, weak_sd_floor : the margin (:meth:`margin`) per side is
+        the larger of ``edge_factor`` times the :func:`edge_spacing` of the region's particles
+        over their ``edge_gaps`` outermost gaps and a floor of ``sd_floor`` weighted population
+        standard deviations (``weak_sd_floor`` for the coordinates marked weak: the filter marks
+        the inertia terms); for a marginal interval whose edge was searched, the search's
+        resolution takes the floor's place. The spacing covers the gap between the region's
+        outermost particle and its edge where the particles fill the region; where the data
+        identify a coordinate weakly the likelihood region reaches past the particle cloud (the
+        particles follow the prior there), which the floor covers.
+        Measured in docs/filter_rules.md, "The interval margin" (on the joint region, before
+        the edge search): 0.5 sd sufficed for mass, mu and the COM in every study; the
+        inertia terms needed 3 sd (synthetic study: ixy covered in 66% of 50 seeds with 0.5
+        sd, 94% with 3 sd).
     """
 
     name = "likelihood"
