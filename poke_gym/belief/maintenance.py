@@ -11,6 +11,12 @@ hull-vertex arrays), each proposal's Lawson-Hanson solves warm-started from its 
 active sets (kept per particle and observation, carried through resampling and acceptance; a
 hint only: the answers are the cold solves' to the last bit in the generic case).
 
+The diffusion sweeps of an update that needed no resampling (``always_move``) move every
+particle by default, so their cost grows with the history's length T; with a finite
+``diffusion_horizon`` h and T > h each of them moves ``ceil(n h / T)`` particles drawn at
+random (a Metropolis step for each, the others kept), about ``n h`` scored
+particle-observation pairs whatever T.
+
 :class:`Maintenance` holds these steps for :class:`~poke_gym.belief.filter.BoundedParticleFilter`
 (which owns the state they read and replace, listed in the class docstring). A rule that keeps
 per-particle evidence state (``needs_evidence``) is told of every resampling and move
@@ -25,15 +31,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from poke_gym.belief.evidence import (
-    Evidence,
-    compute_evidence,
-    profile_log_lik,
-    profile_log_lik_warm,
-)
+from poke_gym.belief.evidence import Evidence, compute_evidence, profile_log_lik
+from poke_gym.belief.history_score import HistoryStack, score_history
 from poke_gym.belief.hull_generators import HullGenerators
 from poke_gym.belief.observation import Observation
-from poke_gym.belief.particles import N_PARAMS, Prior, inertia_matrix
+from poke_gym.belief.particles import N_PARAMS, Prior
 from poke_gym.belief.rules.base import UpdateRule
 from poke_gym.belief.smc import (
     RandomWalkKernel,
@@ -41,7 +43,6 @@ from poke_gym.belief.smc import (
     next_increment,
     systematic_resample,
 )
-from poke_gym.belief.wrench_gaussian import Gaussian, gaussian_parts
 
 __all__ = ["Maintenance"]
 
@@ -60,6 +61,8 @@ class Maintenance:
     _active : (n, T', 6) int16 warm-start active sets (T' <= T).
     _lp_cache : ``(z, log_prior, prior)`` for the current particles, or None.
     _history, _gens : the stored observations and their hull generators.
+    _stack : the history's inputs stacked for the moves' scoring (a cache, rebuilt when the
+        history is not the one it was built for; set on first use).
     _kernel : the random-walk kernel; _length : the prior's length scale (m).
     _stats : scalar diagnostics of the last update.
     """
@@ -76,6 +79,7 @@ class Maintenance:
     _lp_cache: tuple[NDArray[np.float64], NDArray[np.float64], Prior] | None
     _history: list[Observation]
     _gens: list[HullGenerators]
+    _stack: HistoryStack
     _kernel: RandomWalkKernel
     _length: float
     _stats: dict[str, float]
@@ -129,7 +133,7 @@ class Maintenance:
             moves += self._moves(w0 + beta * dw, acc)
         if moves == 0 and self.options["always_move"] and int(self.options["n_moves"]) > 0:
             for _ in range(int(self.options["n_moves"])):  # diffuse: weights stayed healthy
-                acc.append(self._move(w1))
+                acc.append(self._move(w1, self._diffused()))
                 moves += 1
         self._stats.update(stages=float(stages), moves=float(moves),
                            acceptance=float(np.mean(acc)) if acc else float("nan"))
@@ -175,19 +179,35 @@ class Maintenance:
             self._lp_cache = cached
         return cached[1]
 
-    def _move(self, w: NDArray[np.float64]) -> float:
+    def _diffused(self) -> NDArray[np.bool_] | None:
+        """The particles a diffusion sweep moves: every one (None) while the history holds
+        at most ``diffusion_horizon`` observations, else ``ceil(n h / T)`` of them drawn at
+        random (without replacement): a sweep then scores about ``n h`` particle-observation
+        pairs whatever the history's length T. Which particles move is chosen independently
+        of their values, so each moved one still takes a Metropolis step that leaves the
+        target invariant."""
+        h, t = float(self.options["diffusion_horizon"]), len(self._history)
+        if not np.isfinite(h) or t <= h:
+            return None
+        chosen = np.zeros(self._n, dtype=bool)
+        chosen[self.rng.choice(self._n, int(np.ceil(self._n * h / t)), replace=False)] = True
+        return chosen
+
+    def _move(self, w: NDArray[np.float64], active: NDArray[np.bool_] | None = None) -> float:
         """One Metropolis sweep targeting ``prior * exp(per_obs @ w)``; returns the rate.
 
         Each proposal's solves start from its parent's last active sets; a particle keeps
         the sets of its accepted proposal (or of a rejected one at an observation where it
-        had none)."""
+        had none). ``active`` (n,) bool: only these particles propose (None: all); the rate
+        is theirs."""
         cache: dict[str, NDArray[Any]] = {}
         spread = np.std(self._per_obs, axis=0) * w
         order = np.argsort(-spread, kind="stable")  # most discriminating observations first
         warm = self._warm_sets()
 
         def inside(zv: NDArray[np.float64]) -> NDArray[np.bool_]:
-            cache["valid"] = self.prior.contains(zv)
+            valid = self.prior.contains(zv)
+            cache["valid"] = valid if active is None else valid & active
             return cache["valid"]
 
         def score(zv: NDArray[np.float64], thr: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -202,7 +222,7 @@ class Maintenance:
         old_prior = self._log_prior()
         current = self._per_obs @ w + old_prior
         z_new, _, accepted, valid = self._kernel.sweep(
-            self._z, current, score, inside, self.rng
+            self._z, current, score, inside, self.rng, active=active
         )
         pos = np.cumsum(valid) - 1  # row of each valid proposal in the cache
         if np.any(valid):
@@ -223,7 +243,7 @@ class Maintenance:
             self._lp_cache = (z_new, log_prior, self.prior)
             if self._rule.needs_evidence:
                 self._refresh_rule(accepted)
-        return float(np.mean(accepted))
+        return float(np.mean(accepted if active is None else accepted[active]))
 
     def _score(
         self, zv: NDArray[np.float64], thr: NDArray[np.float64], w: NDArray[np.float64],
@@ -236,33 +256,24 @@ class Maintenance:
         a proposal is dropped as soon as that bound falls to its threshold (it would be
         rejected anyway). Returns ``(per (k, T), alive (k,))``; rows with ``alive`` are
         complete. ``sets`` (k, T, 6), if given, holds warm-start active sets for the solves
-        (:func:`~poke_gym.belief.evidence.profile_log_lik_warm`) and receives, in place, the
-        final sets of every solve done here (the others are left as they were).
+        and receives, in place, the final sets of every solve done here (the others are left
+        as they were); without it the solves start cold. One compiled call per sweep
+        (:func:`~poke_gym.belief.history_score.score_history`, the history's inputs stacked
+        once and kept in ``_stack``).
         """
         k, n_obs = zv.shape[0], len(self._history)
-        inertia = inertia_matrix(zv)
-        gauss = gaussian_parts(self._history, zv, *self._ev_args(), inertia=inertia)
-        per = np.column_stack([g.log_norm for g in gauss]) if n_obs else np.zeros((k, 0))
-        bound = per @ w
-        alive = bound > thr
-        for t in order:
-            rows = np.flatnonzero(alive)
-            if rows.size == 0:
-                break
-            g = gauss[t]
-            sub = g if rows.size == k else Gaussian(  # (all alive: no copies)
-                wrench=g.wrench[rows], cov=g.cov[rows], com=g.com[rows],
-                log_norm=g.log_norm[rows])
-            start = None if sets is None else sets[rows, t]
-            loglik, d2, act = profile_log_lik_warm(self._history[t], zv[rows], *self._ev_args(),
-                                                   generators=self._gens[t], gaussian=sub,
-                                                   start=start)
-            if sets is not None:
-                sets[rows, t] = act
-            per[rows, t] = loglik
-            bound[rows] -= 0.5 * w[t] * d2
-            alive[rows] = bound[rows] > thr[rows]
-        return per, alive
+        if n_obs == 0:
+            per = np.zeros((k, 0))
+            return per, per @ w > thr
+        if sets is None:  # cold starts (an empty set is no guess)
+            sets = np.full((k, n_obs, 6), -1, dtype=np.int16)
+        jitter, length = self._ev_args()
+        stack = getattr(self, "_stack", None)
+        stack = (HistoryStack.of(self._history, self._gens, jitter, length) if stack is None
+                 else stack.updated(self._history, self._gens, jitter, length))
+        self._stack = stack
+        return score_history(stack, self._history, self._gens, zv, thr, w, order, sets,
+                             jitter, length)
 
     def _refresh_rule(self, mask: NDArray[np.bool_]) -> None:
         """Rebuild the evidence rule's state of the particles in ``mask`` (moved) from the
