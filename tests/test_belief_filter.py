@@ -9,7 +9,7 @@ pushes written here (synthetic run).
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 import piqp
@@ -324,6 +324,37 @@ def test_edge_spacing_and_margin_against_hand_computed_values():
     np.testing.assert_allclose(iv[0], [0.0 - got[0, 0], 10.0 + got[0, 1]])
     assert np.array_equal(_state(rule, vals, state.log_lik, pad_factor=2.0).margin(0.95),
                           2.0 * got)
+
+
+def test_weak_unsearched_columns_report_the_joint_region_and_hold_the_profile_interval():
+    """A weak column whose edges were not searched gets the joint region's projection as its
+    marginal interval; checked against the analytic profile interval of a Gaussian
+    log-likelihood: l = -|x|^2 / 2 in 4-D, whose profile 95% interval is +-1.96 in every
+    column. With 400 particles in 4-D the chi2_1 region's own particles fall short of it
+    (the approximation this guards against); the joint region's projection does not."""
+    from scipy.stats import chi2
+
+    rng = np.random.default_rng(3)
+    vals = rng.uniform(-5.0, 5.0, size=(400, 4))
+    log_lik = -0.5 * np.sum(vals**2, axis=1)
+    rule = LikelihoodRule(min_region=1, region_dof=4, sd_floor=0.0, weak_sd_floor=0.0)
+    weak = np.array([False, False, True, True])
+    state = _state(rule, vals, log_lik, weak=weak)
+    marginal, joint = state.interval_array(0.95), state.interval_array(0.95, joint=True)
+    np.testing.assert_array_equal(marginal[2:], joint[2:])  # weak: the joint projection
+    assert np.all(marginal[:2, 1] - marginal[:2, 0] < joint[:2, 1] - joint[:2, 0])
+    half = np.sqrt(chi2.ppf(0.95, 1))  # 1.96: the exact profile interval
+    assert np.all(marginal[2:, 0] <= -half) and np.all(marginal[2:, 1] >= half)
+    inside = vals[-2.0 * (log_lik - log_lik.max()) <= chi2.ppf(0.95, 1)]
+    assert np.any(inside[:, 2:].max(axis=0) < half)  # the particles alone fall short
+    # a searched weak column keeps its marginal (profile) interval
+    edges = np.full((4, 2), np.nan), np.full((4, 2), np.nan)
+    edges[0][2], edges[1][2] = (-half, half), (0.0, 0.0)
+    searched = replace(state, edges={0.95: edges})
+    assert rule.joint_columns(searched, 0.95).tolist() == [False, False, False, True]
+    iv = searched.interval_array(0.95)
+    assert iv[2, 1] - iv[2, 0] < joint[2, 1] - joint[2, 0]
+    assert iv[2, 0] <= -half and iv[2, 1] >= half
 
 
 def test_true_object_is_consistent_with_its_pushes():

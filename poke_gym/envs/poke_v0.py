@@ -148,7 +148,8 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
       - the settings are ``env.config`` (an ``EnvConfig``), not one attribute each;
       - ``info["intervals"]``, the reward and the observation use marginal
         (profile-likelihood) intervals at ``credal_level`` (new, default 0.95), with searched
-        edges; the joint credal set's projections are ``info["joint_intervals"]``;
+        edges; the joint credal set's projections are ``info["joint_intervals"]``; the
+        inertia terms' marginal intervals are their joint ones (their edges are not searched);
         ``info["observations"]`` holds the last experiment's observations; an experiment in
         which the object tumbles too fast for the fit window gives no observation (it raised);
       - ``reward`` (``"width"``, the default, or ``"log_volume"``) and ``reward_parameters``

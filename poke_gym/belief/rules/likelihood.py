@@ -204,14 +204,32 @@ class LikelihoodRule(LogLikRule):
         """(p, 2) the range of the region's particles (:meth:`region_mask`), joined with the
         searched edge points of the profile region at ``level`` (``belief.edges``,
         :class:`~poke_gym.belief.profile.ProfileSearch`): points of the marginal region, so of
-        the joint one too (the joint set's projection then contains the marginal interval)."""
+        the joint one too (the joint set's projection then contains the marginal interval).
+        For the marginal intervals, the columns of :meth:`joint_columns` take the joint
+        region's range."""
         inside = belief.candidates[self.region_mask(belief.candidate_log_lik, level, joint)]
         out = np.stack([inside.min(axis=0), inside.max(axis=0)], axis=1)
         edges = belief.edges.get(float(level))
         if edges is not None:  # (NaN where a parameter was not searched)
             out[:, 0] = np.fmin(out[:, 0], edges[0][:, 0])
             out[:, 1] = np.fmax(out[:, 1], edges[0][:, 1])
+        wide = self.joint_columns(belief, level) if not joint else None
+        if wide is not None and wide.any():
+            out[wide] = self.extent(belief, level, joint=True)[wide]
         return out
+
+    def joint_columns(self, belief: BeliefState, level: float) -> NDArray[np.bool_]:
+        """(p,) the columns whose marginal interval at ``level`` is the joint one: those
+        marked weak (the inertia terms) whose edges were not searched at ``level``. The
+        particles of the profile region do not resolve such a column's profile (measured:
+        the synthetic study's marginal inertia intervals from those particles held the truth
+        in 0.78-1.00 of 50 seeds at 95%, docs/filter_rules.md); the joint region's
+        projection holds the profile region's (R_1 lies in R_11), so it errs wide."""
+        weak = np.asarray(belief.weak, dtype=bool)
+        edges = belief.edges.get(float(level))
+        if edges is None:
+            return weak
+        return weak & np.isnan(edges[1]).all(axis=1)
 
     def margin(self, belief: BeliefState, level: float, joint: bool = False
                ) -> NDArray[np.float64]:
@@ -221,11 +239,17 @@ class LikelihoodRule(LogLikRule):
         weighted population standard deviations; for the marginal intervals of the searched
         parameters, the edge search's resolution
         (:meth:`~poke_gym.belief.profile.ProfileSearch.resolution`, the extent of its last
-        step at each edge) instead of the floor."""
+        step at each edge) instead of the floor; the columns of :meth:`joint_columns` take
+        the joint set's margin."""
         inside = belief.candidates[self.region_mask(belief.candidate_log_lik, level, joint)]
         floor = spacing_margin(inside, belief.spread, self.edge_gaps, self.edge_factor,
                                self.sd_floors(belief.weak))
-        edges = None if joint else belief.edges.get(float(level))
+        if joint:
+            return floor
+        wide = self.joint_columns(belief, level)
+        if wide.any():
+            floor[wide] = self.margin(belief, level, joint=True)[wide]
+        edges = belief.edges.get(float(level))
         if edges is None:
             return floor
         spacing = self.edge_factor * edge_spacing(inside, self.edge_gaps)
