@@ -26,7 +26,7 @@ from training.runner import Backend, EpisodeFailed, run_episodes
 TESTS = pathlib.Path(__file__).resolve().parent
 ROOT = TESTS.parent
 SLOW = "test_training_runner:make_slow_env"
-STEP_SECONDS = 0.12  # a 4-step episode takes ~0.5 s: the run cannot finish before the interrupt lands
+STEP_SECONDS = 0.12  # a 4-step episode takes ~0.5 s: the run cannot end before the interrupt
 
 
 def make_slow_env(object_name: str, *, n_particles: int, experiments: int):
