@@ -46,14 +46,15 @@ from benchmarks.coverage import (
     coverage_table,
     width_table,
 )
+from benchmarks.filter_study import HEADLINE
+from poke_gym import LEARNED_PARAMETERS
 from poke_gym.atomic import atomic_write
 from training.runner import Backend, add_backend_arguments, run_episodes
 
 FLAT: float = 1e-3
 """``lr_truth`` at most this: the truth lies on the likelihood's flat top (the set of
 parameters whose support wrench hulls hold every observation's wrench up to the noise)."""
-ENV_PARAMS: tuple[str, ...] = ("mass", "mu", "com_x", "com_y")
-HEADLINE: tuple[str, ...] = ("mass", "mu", "com_x", "com_y", "com_z")
+ENV_PARAMS: tuple[str, ...] = LEARNED_PARAMETERS
 TARGETS: dict[str, Any] = {
     "env": {"coverage_95_min": 0.93, "coverage_80_mean": (0.72, 0.88),
             "width_95_max": {"mass": 0.07, "mu": 0.15, "com_x": 0.09, "com_y": 0.09}},

@@ -40,7 +40,7 @@ from tqdm import tqdm
 
 from benchmarks import synthetic
 from benchmarks.coverage import KINDS, LEVELS, coverage_table, interval_record
-from poke_gym import PARAMETER_NAMES
+from poke_gym import LEARNED_PARAMETERS, PARAMETER_NAMES
 from poke_gym.belief.filter import BoundedParticleFilter
 from poke_gym.belief.rules import available_rules
 
@@ -48,8 +48,8 @@ DEFAULT_RULE = "likelihood"
 HEADLINE: tuple[str, ...] = ("mass", "mu", "com_x", "com_y", "com_z")
 """Parameters averaged into the normalised width (the ones the design sets targets for)."""
 TARGETS: dict[str, Any] = {
-    "coverage_min": 0.95, "coverage_params": ("mass", "mu", "com_x", "com_y", "com_z"),
-    "width_max": 0.30, "width_params": ("mass", "mu", "com_x", "com_y"),
+    "coverage_min": 0.95, "coverage_params": HEADLINE,
+    "width_max": 0.30, "width_params": LEARNED_PARAMETERS,
 }
 """The targets for the default rule (1024 particles, 50 observations; docs/architecture.md)."""
 

@@ -25,6 +25,11 @@ PARAMETER_NAMES: tuple[str, ...] = (
 COM and inertia (about the COM) are expressed in the marker (body) frame; SI units.
 """
 
+LEARNED_PARAMETERS: tuple[str, ...] = ("mass", "mu", "com_x", "com_y")
+"""The parameters the env's observations narrow well below their prior: the set that width
+targets, width reports and the planner comparison's score are stated on (docs/identifiability.md:
+com_z and the inertia terms stay near their prior or their mass-only reference)."""
+
 # Importing poke_gym registers the env with gymnasium by one plain call. This loads gymnasium
 # (~3% of the maths' import time, never mujoco or torch: python -m benchmarks.bench_import,
 # tests/test_boundaries.py); mujoco and the env module are imported by ``gymnasium.make``.

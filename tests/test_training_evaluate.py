@@ -23,7 +23,7 @@ from scipy import stats as sps
 from agents.base import Agent
 from agents.random_agent import RandomAgent
 from agents.registry import AgentNotAvailable, available_agents, make_agent, register_agent
-from poke_gym import PARAMETER_NAMES
+from poke_gym import LEARNED_PARAMETERS, PARAMETER_NAMES
 from training import evaluate as ev
 from training import results_io
 
@@ -127,9 +127,19 @@ register_agent("first", FirstAgent)
 def _cfg(out: pathlib.Path, **kw) -> ev.EvalConfig:
     base = {"agents": ("random", "first"), "objects": ("box-0", "prism-1"), "episodes": 3,
             "experiments": 4, "seed": 5, "out": out, "workers": 1, "n_particles": 8,
-            "env_factory": FACTORY, "n_boot": 200, "progress": False, "plots": False}
+            "env_factory": FACTORY, "n_boot": 200, "progress": False, "plots": False,
+            "score": SCORE}
     base.update(kw)
     return ev.EvalConfig(**base)
+
+
+SCORE = ("mass", "com_x", "com_y", "com_z", "mu", "ixx", "iyy")
+"""The fake env's comparison scores a subset of the parameters (not the default one)."""
+
+
+def _score(row: dict[str, str]) -> float:
+    """The comparison's score, summed here from the CSV's per-parameter widths."""
+    return sum(float(row[f"width_{p}"]) for p in SCORE)
 
 
 def _rows(path: pathlib.Path) -> list[dict[str, str]]:
@@ -236,15 +246,14 @@ def test_summary_statistics_match_an_independent_computation(run_dir: pathlib.Pa
     finals = {}
     for agent in ("random", "first"):
         ep = [r for r in rows if r["agent"] == agent]
-        final = {(r["object"], r["seed"]): float(r["width"]) for r in ep
-                 if r["experiment"] == "4"}
+        final = {(r["object"], r["seed"]): _score(r) for r in ep if r["experiment"] == "4"}
         finals[agent] = final
         value = float(table[agent]["final width (IQM)"].split()[0])
         assert value == pytest.approx(sps.trim_mean(list(final.values()), 0.25), rel=2e-3)
         halves = []
         for o in ("box-0", "prism-1"):
             for s in range(3):
-                curve = {int(r["experiment"]): float(r["width"]) for r in ep
+                curve = {int(r["experiment"]): _score(r) for r in ep
                          if r["object"] == o and r["seed"] == str(s)}
                 k = next((k for k in range(1, 5) if curve[k] <= 0.5 * curve[0]), 5)
                 halves.append(k)
@@ -258,6 +267,10 @@ def test_summary_statistics_match_an_independent_computation(run_dir: pathlib.Pa
     poi = float(table["first"]["P(narrower than random)"].split()[0])
     assert poi == pytest.approx(np.mean(pairs), abs=5e-3)
     assert table["random"]["P(narrower than random)"] == "-"
+    ratio = float(table["first"]["final / random's"].split()[0])
+    assert ratio == pytest.approx(sps.trim_mean(list(finals["first"].values()), 0.25)
+                                  / sps.trim_mean(list(finals["random"].values()), 0.25),
+                                  abs=5e-3)
     text = (run_dir / "summary.md").read_text()
     for p in PARAMETER_NAMES:
         assert f"| {p} |" in text
@@ -273,7 +286,7 @@ def test_reach_of_randoms_final_width_matches_the_csv(run_dir: pathlib.Path) -> 
 
     def curve(agent: str) -> np.ndarray:
         ep = [r for r in rows if r["agent"] == agent]
-        return np.array([sps.trim_mean([float(r["width"]) for r in ep
+        return np.array([sps.trim_mean([_score(r) for r in ep
                                         if r["experiment"] == str(k)], 0.25) for k in range(5)])
 
     target = curve("random")[-1]
@@ -505,7 +518,14 @@ def test_real_env_smoke(tmp_path: pathlib.Path) -> None:
     ev.evaluate(cfg)
     rows = _rows(tmp_path / "results.csv")
     assert [int(r["experiment"]) for r in rows] == [0, 1, 2]
-    assert float(rows[0]["width"]) == pytest.approx(len(PARAMETER_NAMES))
+    # the widths are the env's own width ratios (normalised by its support), bit for bit
+    env = ev.make_poke_env("box-0", n_particles=32, experiments=2)
+    _, info = env.reset(seed=cfg.tasks()[0].seeds()[0])
+    env.close()
+    for p in PARAMETER_NAMES:
+        assert float(rows[0][f"width_{p}"]) == info["width_ratios"][p]
+    assert float(rows[0]["width_mass"]) == 1.0 and float(rows[0]["width_mu"]) == 1.0
+    assert float(rows[0]["width"]) == pytest.approx(sum(info["width_ratios"].values()))
     for r in rows:
         assert np.isfinite(float(r["width"]))
         assert r["cov_mass"] in ("0", "1")
@@ -529,3 +549,33 @@ def test_model_based_access_on_the_real_env() -> None:
     assert agent.belief.n_particles == 16
     assert 0 <= agent.act(obs, info) < env.action_space.n
     env.close()
+
+
+@pytest.mark.skipif(not _REAL, reason="poke_gym/envs/poke_v0.py is not in the tree yet")
+@pytest.mark.parametrize("name", ["wedge", "lamp"])
+def test_example_user_objects_are_objects_of_the_comparison(name: str) -> None:
+    from poke_gym.sim import EXAMPLE_OBJECTS, object_from_mjcf
+
+    env = ev.make_poke_env(name, n_particles=16, experiments=1)
+    _, info = env.reset(seed=0)
+    env.close()
+    assert info["truth"]["mass"] == pytest.approx(object_from_mjcf(EXAMPLE_OBJECTS[name]).mass,
+                                                  rel=1e-6)
+    ev.check_object_name(name)
+
+
+def test_an_unknown_object_or_score_is_refused_before_any_episode(tmp_path) -> None:
+    with pytest.raises(ValueError, match="unknown object 'ball-0'.*wedge"):
+        ev.evaluate(ev.EvalConfig(("random",), ("ball-0",), 1, 1, 0, tmp_path, 1, 16,
+                                  progress=False))
+    with pytest.raises(ValueError, match="score must be distinct parameters"):
+        ev.evaluate(ev.EvalConfig(("random",), ("box-0",), 1, 1, 0, tmp_path, 1, 16,
+                                  progress=False, score=("mass", "weight")))
+    assert not (tmp_path / "episodes").exists()
+
+
+def test_score_option_names_the_parameters() -> None:
+    base = ["--out", "x", "--quick"]
+    assert ev.config_from_args(base).score == LEARNED_PARAMETERS
+    assert ev.config_from_args(base + ["--score", "all"]).score == PARAMETER_NAMES
+    assert ev.config_from_args(base + ["--score", "mass, mu"]).score == ("mass", "mu")

@@ -32,7 +32,7 @@ import gymnasium as gym
 import numpy as np
 
 from agents.registry import AgentNotAvailable, available_agents, make_agent
-from poke_gym import PARAMETER_NAMES
+from poke_gym import LEARNED_PARAMETERS, PARAMETER_NAMES
 from training import results_io
 from training.runner import Backend, add_backend_arguments, run_episodes
 from training.runner import EpisodeFailed as EpisodeFailed  # raised by evaluate()
@@ -58,13 +58,34 @@ def parse_object_name(name: str) -> tuple[str, int]:
     """``"prism-2"`` -> ``("prism", 2)``; ValueError for a name outside the built-in set."""
     m = _OBJECT_NAME.match(name)
     if m is None or m.group(1) not in FAMILIES:
-        raise ValueError(f"unknown object {name!r}: built-in objects are named <family>-<index>"
-                         f" with family in {FAMILIES}, e.g. box-0")
+        raise ValueError(f"unknown object {name!r}: objects are named <family>-<index> with "
+                         f"family in {FAMILIES}, e.g. box-0, or are one of the example user "
+                         f"objects {sorted(_examples())}")
     return m.group(1), int(m.group(2))
 
 
+def _examples() -> Mapping[str, Any]:
+    from poke_gym.sim.mjcf import EXAMPLE_OBJECTS  # imports mujoco: not at module import
+
+    return EXAMPLE_OBJECTS
+
+
+def check_object_name(name: str) -> str:
+    """``name`` if it names a built-in or an example object; else ValueError."""
+    if name not in _examples():
+        parse_object_name(name)
+    return name
+
+
 def object_spec(name: str) -> Any:
-    """The ``poke_gym.sim.ObjectSpec`` of a built-in object name (seeded; same every run)."""
+    """The ``poke_gym.sim.ObjectSpec`` of an object name: a built-in ``<family>-<index>``
+    (seeded; the same every run) or an example user object of
+    :data:`poke_gym.sim.EXAMPLE_OBJECTS` (its MJCF)."""
+    examples = _examples()
+    if name in examples:
+        from poke_gym.sim import object_from_mjcf
+
+        return object_from_mjcf(examples[name])
     family, index = parse_object_name(name)
     from poke_gym.sim import random_object
 
@@ -84,11 +105,10 @@ def make_poke_env(object_name: str, *, n_particles: int, experiments: int) -> gy
 
     import poke_gym.envs.poke_v0 as poke_v0  # noqa: F401  (registers the id)
 
-    family, _ = parse_object_name(object_name)
     spec = object_spec(object_name)
     params = inspect.signature(poke_v0.UnknownObjectPokeEnv.__init__).parameters
     key = next((k for k in ("obj", "object_spec") if k in params), None)
-    kwargs: dict[str, Any] = {key: spec} if key else {"object_family": family}
+    kwargs: dict[str, Any] = {key: spec} if key else {}
     env = gym.make("UnknownObjectPoke-v0", n_particles=int(n_particles),
                    budget=int(experiments), **kwargs)
     if key is None:
@@ -141,11 +161,12 @@ class EpisodeTask:
         return results_io.episode_name(self.agent, self.obj, self.seed_index)
 
 
-def _interval(info: Mapping[str, Any], name: str, where: str) -> tuple[float, float]:
+def _interval(info: Mapping[str, Any], name: str, where: str, key: str = "intervals"
+              ) -> tuple[float, float]:
     try:
-        lo, hi = (float(v) for v in info["intervals"][name])
+        lo, hi = (float(v) for v in info[key][name])
     except (KeyError, TypeError, ValueError) as exc:
-        raise ValueError(f"{where}: info['intervals'][{name!r}] missing or not (lo, hi)") from exc
+        raise ValueError(f"{where}: info[{key!r}][{name!r}] missing or not (lo, hi)") from exc
     if not (np.isfinite(lo) and np.isfinite(hi)) or hi < lo:
         raise ValueError(f"{where}: interval of {name} is not finite with lo <= hi: {(lo, hi)}")
     return lo, hi
@@ -153,23 +174,30 @@ def _interval(info: Mapping[str, Any], name: str, where: str) -> tuple[float, fl
 
 def episode_row(info: Mapping[str, Any], prior: Mapping[str, tuple[float, float]],
                 truth: Mapping[str, float], where: str) -> dict[str, Any]:
-    """Normalised widths, errors and coverage of one ``info`` against the prior intervals.
+    """Normalised widths, errors and coverage of one ``info``.
+
+    ``prior`` is the normaliser of each parameter (:func:`_prior`: the env's support). A
+    parameter's width is the env's own ``info["width_ratios"]`` when it reports them (the one
+    definition of a width ratio), else the interval's width over the normaliser's.
 
     Returns
     -------
-    dict with ``width`` (sum over the 11 parameters of interval width / prior width),
-    ``width_<p>``, ``err_<p>`` (\\|midpoint - truth\\| / prior width), ``cov_<p>`` (1 if
+    dict with ``width`` (sum over the 11 parameters of the normalised widths), ``width_<p>``,
+    ``err_<p>`` (\\|midpoint - truth\\| / normaliser width), ``cov_<p>`` (1 if
     lo <= truth <= hi, else 0), ``truth_<p>``, and when the env reports them the geometry
     volumes, the effective particle count ``ess`` and the flags ``degenerate`` and
     ``unstable`` (0/1).
     """
     row: dict[str, Any] = {}
     total = 0.0
+    ratios = info.get("width_ratios")
     for p in PARAMETER_NAMES:
         lo, hi = _interval(info, p, where)
         plo, phi = prior[p]
         t = float(truth[p])
-        w = (hi - lo) / (phi - plo)
+        w = float(ratios[p]) if ratios is not None else (hi - lo) / (phi - plo)
+        if not np.isfinite(w) or w < 0:
+            raise ValueError(f"{where}: width ratio of {p} is not finite and >= 0: {w}")
         total += w
         row[f"width_{p}"] = w
         row[f"err_{p}"] = abs(0.5 * (lo + hi) - t) / (phi - plo)
@@ -190,10 +218,13 @@ def episode_row(info: Mapping[str, Any], prior: Mapping[str, tuple[float, float]
 
 
 def _prior(info: Mapping[str, Any]) -> tuple[dict[str, tuple[float, float]], dict[str, float]]:
-    prior = {p: _interval(info, p, "reset") for p in PARAMETER_NAMES}
+    """The normalisers (the env's ``info["support"]``, else the reset intervals) and the truth,
+    from reset's ``info``."""
+    key = "support" if "support" in info else "intervals"
+    prior = {p: _interval(info, p, "reset", key) for p in PARAMETER_NAMES}
     for p, (lo, hi) in prior.items():
         if not hi > lo:
-            raise ValueError(f"reset: the prior interval of {p} has zero width {(lo, hi)}; "
+            raise ValueError(f"reset: the prior range of {p} has zero width {(lo, hi)}; "
                              "widths are normalised by it")
     try:
         truth = {p: float(info["truth"][p]) for p in PARAMETER_NAMES}
@@ -260,6 +291,7 @@ class EvalConfig:
     plots: bool = True
     backend: str = "local"
     address: str | None = None
+    score: tuple[str, ...] = LEARNED_PARAMETERS
 
     def validate(self) -> None:
         """ValueError naming the first bad setting."""
@@ -277,6 +309,12 @@ class EvalConfig:
             results_io.check_name("agent", a)
         for o in self.objects:
             results_io.check_name("object", o)
+            if self.env_factory == DEFAULT_ENV_FACTORY:
+                check_object_name(o)
+        unknown = sorted(set(self.score) - set(PARAMETER_NAMES))
+        if not self.score or unknown or len(set(self.score)) != len(self.score):
+            raise ValueError(f"score must be distinct parameters of {PARAMETER_NAMES}, got "
+                             f"{self.score}")
 
     def tasks(self) -> list[EpisodeTask]:
         """Every episode, in the results' order: agent, object, seed index."""
@@ -309,7 +347,7 @@ def evaluate(cfg: EvalConfig) -> pathlib.Path:
     out.mkdir(parents=True, exist_ok=True)
     results_io.write_json(out / "config.json", {
         **{k: v for k, v in asdict(cfg).items() if k not in ("out", "progress", "plots")},
-        "agents": list(cfg.agents), "objects": list(cfg.objects)})
+        "agents": list(cfg.agents), "objects": list(cfg.objects), "score": list(cfg.score)})
     episodes = run_episodes(run_episode, cfg.tasks(), out / "episodes", cfg.runner_backend(),
                             progress=cfg.progress, desc="evaluate")
     write_outputs([r for rows in episodes for r in rows], cfg)
@@ -333,7 +371,7 @@ def write_outputs(rows: Sequence[Mapping[str, Any]], cfg: EvalConfig) -> None:
     results_io.atomic_write(out / "results.csv",
                             results_io.rows_to_csv(rows, result_columns(rows)))
     tables = comparison_tables(rows, cfg.agents, cfg.objects, cfg.episodes, cfg.experiments,
-                               PARAMETER_NAMES, cfg.seed, cfg.n_boot)
+                               PARAMETER_NAMES, cfg.seed, cfg.n_boot, score=cfg.score)
     results_io.atomic_write(out / "summary.md", results_io.summary_markdown(tables, cfg))
     if cfg.plots:
         from training import plots  # matplotlib: not imported by the workers
@@ -355,7 +393,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--episodes", type=int, help="seeds per object (default 5; quick 2)")
     p.add_argument("--experiments", type=int, help="experiments per episode (default 20)")
     p.add_argument("--objects", help="a count N (the first N built-in objects box-0, "
-                   "cylinder-0, prism-0, composite-0, box-1, ...) or comma-separated names")
+                   "cylinder-0, prism-0, composite-0, box-1, ...) or comma-separated names "
+                   "(built-in, or the example user objects of poke_gym.sim.EXAMPLE_OBJECTS)")
     p.add_argument("--seed", type=int, default=0, help="root seed of the episodes")
     p.add_argument("--out", required=True, type=pathlib.Path, help="output directory")
     add_backend_arguments(p)
@@ -367,6 +406,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--env-factory", default=DEFAULT_ENV_FACTORY, dest="env_factory",
                    help="'module:function' building the env (object_name, n_particles=, "
                         "experiments=)")
+    p.add_argument("--score", default="learned",
+                   help="parameters whose summed normalised width is the comparison's score: "
+                        "'learned' (" + ",".join(LEARNED_PARAMETERS) + "), 'all' (the 11) or "
+                        "comma-separated names")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG figures")
     return p
@@ -383,10 +426,12 @@ def config_from_args(argv: Sequence[str] | None = None) -> EvalConfig:
     agents = available_agents() if a.agents == "all" else [
         s.strip() for s in a.agents.split(",") if s.strip()]
     backend = Backend.from_args(a)
+    score = {"learned": LEARNED_PARAMETERS, "all": PARAMETER_NAMES}.get(a.score) or tuple(
+        s.strip() for s in a.score.split(",") if s.strip())
     return EvalConfig(tuple(agents), tuple(objects), int(val["episodes"]),
                       int(val["experiments"]), a.seed, a.out, backend.workers,
                       int(val["n_particles"]), a.env_factory, a.n_boot, not a.no_progress,
-                      not a.no_plots, backend.kind, backend.address)
+                      not a.no_plots, backend.kind, backend.address, tuple(score))
 
 
 def main(argv: Sequence[str] | None = None) -> None:

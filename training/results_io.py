@@ -158,13 +158,16 @@ def summary_markdown(tables: Mapping[str, Any], cfg: Any) -> str:
     pct = f"{100 * tables['level']:g}%"
     agents = list(tables["agents"])
     ref = tables.get("reference")
+    score = list(tables["score"])
     lines = [
         "# Planner comparison", "",
         f"Agents {', '.join(agents)}; {len(cfg.objects)} objects ({', '.join(cfg.objects)}); "
         f"{cfg.episodes} seeds per object (root seed {cfg.seed}); {k} experiments per episode; "
         f"{cfg.n_particles} particles; {cfg.n_boot} bootstrap replicates.", "",
-        "Width = summed normalised bound width (sum over the 11 parameters of the 95% credal "
-        "interval's width over the prior's; 11 = the prior). IQM = interquartile mean over "
+        f"Width = the score: the summed normalised bound width of {', '.join(score)} (each "
+        "parameter's 95% credal interval width over the prior's support, the env's "
+        f"`width_ratios`; {len(score)} = nothing learned). The per-parameter tables below "
+        "give every parameter. IQM = interquartile mean over "
         f"episodes; brackets: {pct} stratified-bootstrap confidence intervals (seeds resampled "
         "within each object; rliable). Halving = experiments until the width is at most half "
         f"the prior's (median; >{k} = not within the budget)."
@@ -172,12 +175,14 @@ def summary_markdown(tables: Mapping[str, Any], cfg: Any) -> str:
            f"agent's final width is below {ref}'s on the same object (ties count half), "
            "averaged over the objects; 0.5 = no difference." if ref else ""), "",
         "| agent | episodes | final width (IQM) | "
-        + (f"P(narrower than {ref}) | " if ref else "") + "experiments to halve (median) |",
-        "|---|---|---|" + ("---|" if ref else "") + "---|",
+        + (f"final / {ref}'s | P(narrower than {ref}) | " if ref else "")
+        + "experiments to halve (median) |",
+        "|---|---|---|" + ("---|---|" if ref else "") + "---|",
     ]
     for a in agents:
         t = tables["agents"][a]
-        imp = "" if not ref else (f"{_est(t['improvement'])} | " if a != ref else "- | ")
+        imp = "" if not ref else (f"{_est(t['final_ratio'])} | {_est(t['improvement'])} | "
+                                  if a != ref else "1 | - | ")
         lines.append(f"| {a} | {t['n_episodes']} | {_est(t['final'])} | {imp}"
                      f"{_est(t['halving'], censor=k + 1)} |")
     lines += _reach_section(tables, agents, k, pct)

@@ -399,7 +399,8 @@ def _grid(rows: Sequence[Mapping[str, Any]], columns: Sequence[str], agent: str,
 
 def agent_rng(seed: int, agent: str, stream: int) -> np.random.Generator:
     """``default_rng([seed, crc32(agent), stream])``: an agent's bootstrap streams (0 the
-    curves, 1 the halving, 2 the reach, 3 the improvement), whatever the other agents."""
+    curves, 1 the halving, 2 the reach, 3 the improvement, 4 the final ratio), whatever the
+    other agents."""
     return np.random.default_rng([int(seed), zlib.crc32(agent.encode("utf-8")), int(stream)])
 
 
@@ -411,15 +412,24 @@ def _improvement(a: FloatArray, r: FloatArray) -> FloatArray:
     return probability_of_improvement(-a, -r)  # a narrower width is an improvement
 
 
+def _iqm_ratio(a: FloatArray, r: FloatArray) -> FloatArray:
+    return np.array([iqm(a) / iqm(r)])
+
+
 def comparison_tables(rows: Sequence[Mapping[str, Any]], agents: Sequence[str],
                       objects: Sequence[str], episodes: int, experiments: int,
                       parameters: Sequence[str], seed: int, n_boot: int = 2000,
-                      level: float = 0.95, reference: str = "random") -> dict[str, Any]:
+                      level: float = 0.95, reference: str = "random",
+                      score: Sequence[str] | None = None) -> dict[str, Any]:
     """Per-agent aggregates of a comparison, tasks = objects, runs = seeds.
+
+    The *score* is the summed normalised width of the ``score`` parameters (all of
+    ``parameters`` if None): the headline figures (``width``, ``final``, ``halving``,
+    ``reach``, ``improvement``, ``final_ratio``) are computed on it.
 
     Parameters
     ----------
-    rows : result rows (``agent, object, seed, experiment, width, width_<p>, cov_<p>``).
+    rows : result rows (``agent, object, seed, experiment, width_<p>, cov_<p>``).
     agents, objects : in report order.
     episodes, experiments : seeds per object; experiments per episode (rows 0..experiments).
     parameters : the parameter names.
@@ -431,8 +441,8 @@ def comparison_tables(rows: Sequence[Mapping[str, Any]], agents: Sequence[str],
     Returns
     -------
     dict
-        ``{"experiments": K, "level": level, "agents": {agent: {...}}}`` where each agent has
-        ``width`` (a :class:`Band` of the summed normalised width over experiments 0..K),
+        ``{"experiments": K, "level": level, "score": [names], "agents": {agent: {...}}}``
+        where each agent has ``width`` (a :class:`Band` of the score over experiments 0..K),
         ``param`` (parameter -> Band of its normalised width), ``final`` (Estimate: IQM of
         the final summed width), ``halving`` (Estimate: median experiments to halve the
         summed width; K + 1 = not within the budget), ``coverage`` (parameter -> Estimate of
@@ -440,25 +450,38 @@ def comparison_tables(rows: Sequence[Mapping[str, Any]], agents: Sequence[str],
         experiments 1..K pooled; not independent, so only indicative). If ``reference`` is
         compared, ``out["reference"]`` names it and every other agent also has ``reach`` and
         ``reach_ratio`` (:func:`reach_estimates`), ``improvement`` (Estimate: probability that
-        its final summed width is below the reference's on the same object) and
-        ``param_improvement`` (parameter -> that for the parameter's width); the reference
+        its final score is below the reference's on the same object), ``final_ratio``
+        (Estimate: its final IQM score over the reference's, the two resampled independently)
+        and ``param_improvement`` (parameter -> that for the parameter's width); the reference
         itself has ``reach`` and ``reach_ratio`` against independent resamples of itself.
     """
-    columns = ["width"] + [f"width_{p}" for p in parameters]
-    out: dict[str, Any] = {"experiments": experiments, "level": level, "agents": {}}
+    names = list(parameters if score is None else score)
+    unknown = sorted(set(names) - set(parameters))
+    if not names or unknown:
+        raise ValueError(f"comparison_tables: score parameters {unknown or names} are not "
+                         f"among {list(parameters)}")
+    columns = [f"width_{p}" for p in parameters]
+    picks = [list(parameters).index(p) for p in names]
+
+    def grid(agent: str) -> FloatArray:  # (runs, tasks, 1 + len(parameters), K + 1)
+        g = _grid(rows, columns, agent, objects, episodes, experiments)
+        return np.concatenate([g[:, :, picks].sum(axis=2, keepdims=True), g], axis=2)
+
+    out: dict[str, Any] = {"experiments": experiments, "level": level, "score": names,
+                           "agents": {}}
     ref = None
     if reference in agents:
         out["reference"] = reference
-        ref = _grid(rows, columns, reference, objects, episodes, experiments)
+        ref = grid(reference)
     for a in agents:
-        w = _grid(rows, columns, a, objects, episodes, experiments)
+        w = grid(a)
         n = w.shape[0] * w.shape[1]
         t: dict[str, Any] = {"n_episodes": n}
         v, lo, hi = interval(w, lambda x: _points(x).ravel(), agent_rng(seed, a, 0), n_boot,
                              level)
         shape = w.shape[2:]
         bands = [Band(*(np.reshape(z, shape)[c] for z in (v, lo, hi)), float(level))
-                 for c in range(len(columns))]
+                 for c in range(shape[0])]
         t["width"], t["param"] = bands[0], dict(zip(parameters, bands[1:], strict=True))
         b = bands[0]
         t["final"] = Estimate(float(b.value[-1]), float(b.lo[-1]), float(b.hi[-1]),
@@ -479,6 +502,9 @@ def comparison_tables(rows: Sequence[Mapping[str, Any]], agents: Sequence[str],
                 imp = interval((w[..., -1], ref[..., -1]), _improvement, agent_rng(seed, a, 3),
                                n_boot, level)
                 t["improvement"] = _estimate(*imp, level, n)
+                ratio = interval((w[:, :, 0, -1], ref[:, :, 0, -1]), _iqm_ratio,
+                                 agent_rng(seed, a, 4), n_boot, level)
+                t["final_ratio"] = _estimate(*ratio, level, n)
                 t["param_improvement"] = {p: _estimate(*imp, level, n, j + 1)
                                           for j, p in enumerate(parameters)}
         out["agents"][a] = t

@@ -152,6 +152,8 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
         inertia terms' marginal intervals are their joint ones (their edges are not searched);
         ``info["observations"]`` holds the last experiment's observations; an experiment in
         which the object tumbles too fast for the fit window gives no observation (it raised);
+      - ``info["support"]``: the prior's support of each parameter, the denominators of
+        ``info["width_ratios"]``;
       - ``reward`` (``"width"``, the default, or ``"log_volume"``) and ``reward_parameters``
         (a subset of the parameters, or weights) choose the width term's score;
       - initial version.
@@ -330,6 +332,8 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
             "intervals": self.filter.intervals(level),
             "joint_intervals": self.filter.intervals(level, joint=True),
             "width_ratios": self.filter.width_ratios(level),
+            "support": {p: (float(lo), float(hi))
+                        for p, (lo, hi) in zip(PARAMETER_NAMES, self._support, strict=True)},
             "geometry": {"inner_volume": float(g.inner_volume),
                          "outer_volume": float(g.outer_volume),
                          "com_box": (lo.copy(), hi.copy()),

@@ -7,7 +7,7 @@ Only this package (and the env above it) imports mujoco.
 from poke_gym.sim.behaviours import Behaviour, Motion, behaviour_library
 from poke_gym.sim.camera import DepthImage
 from poke_gym.sim.errors import SimulationUnstable
-from poke_gym.sim.mjcf import EXAMPLE_MESH_OBJECT, object_from_mjcf
+from poke_gym.sim.mjcf import EXAMPLE_MESH_OBJECT, EXAMPLE_OBJECTS, object_from_mjcf
 from poke_gym.sim.objects import FAMILIES, random_object
 from poke_gym.sim.parts import Inertial, ObjectSpec, Part
 from poke_gym.sim.result import BehaviourResult
@@ -19,6 +19,7 @@ from poke_gym.sim.world import PokeWorld
 
 __all__ = [
     "EXAMPLE_MESH_OBJECT",
+    "EXAMPLE_OBJECTS",
     "FAMILIES",
     "TRUTH_KEYS",
     "BatchPredictor",
