@@ -261,14 +261,11 @@ def predict_observations(env: Any, thetas: NDArray[np.float64], behaviours: list
     pushes = [p for p in (prev.plan_push(world.behaviours[int(i)], view, config.gap,
                                          config.push_fraction) for i in behaviours)
               if p is not None]
-    run = prev.run(th, pushes, config.n_instants, config.half_window)
     ctx = observation_context(env, prev.tip_radius, config.label_band)
     keep = min(ctx.max_instants, config.max_observations)
-    out: dict[tuple[int, int], list[Observation]] = {}
-    for key, instants in run.instants.items():
-        found = (predicted_observation(i, ctx) for i in instants)
-        out[key] = [o for o in found if o is not None][:keep]
-    return PushPredictions(out, run.steps, run.seconds)
+    run = prev.run(th, pushes, config.n_instants, config.half_window,
+                   accept=lambda i: predicted_observation(i, ctx), keep=keep)
+    return PushPredictions(dict(run.instants), run.steps, run.seconds)
 
 
 # ------------------------------------------------------------------ exact check

@@ -14,9 +14,9 @@ import time
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.stats import chi2
 
 from poke_gym import PARAMETER_NAMES
+from poke_gym.belief.chi2 import chi2_quantile
 from poke_gym.sim.preview import PushPreview
 
 __all__ = ["choose_representatives", "contour", "representatives", "rest_pool"]
@@ -55,7 +55,7 @@ def representatives(log_lik: NDArray[np.float64], theta: NDArray[np.float64], k:
         raise ValueError("representatives: k must be >= 1")
     order = np.argsort(-ll, kind="stable")
     top = float(ll.max()) if ll_max is None else float(ll_max)
-    region = np.flatnonzero(ll >= top - 0.5 * float(chi2.ppf(level, df=11)))
+    region = np.flatnonzero(ll >= top - 0.5 * chi2_quantile(level, 11))
     picks = [int(order[0])]
     for col in (_MASS, _MU) if region.size else ():
         vals = th[region, col]
@@ -90,7 +90,7 @@ def rest_pool(log_lik: NDArray[np.float64], theta: NDArray[np.float64], size: in
     ll = np.asarray(log_lik, dtype=np.float64)
     th = np.asarray(theta, dtype=np.float64)
     order = np.argsort(-ll, kind="stable")
-    region = np.flatnonzero(ll >= ll.max() - 0.5 * float(chi2.ppf(level, df=11)))
+    region = np.flatnonzero(ll >= ll.max() - 0.5 * chi2_quantile(level, 11))
     groups = [order[:size]]
     for col in (_MASS, _MU):
         by = region[np.argsort(th[region, col], kind="stable")]

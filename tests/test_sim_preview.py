@@ -93,6 +93,35 @@ def test_run_of_no_push_is_empty():
     assert run.instants == {} and run.steps == 0
 
 
+def test_accept_and_keep_give_the_head_of_the_full_run():
+    """Oracle: the full run (every sampled step), filtered and cut afterwards. Stopping a
+    (push, particle) early changes nothing in what it keeps, bit for bit, nor in the other
+    pushes' instants (each instant is a pure function of its states)."""
+    world = _world()
+    preview = _preview(world)
+    view = preview.view()
+    pushes = [p for p in (preview.plan_push(world.behaviours[i], view, 0.004, 0.8)
+                          for i in (0, 4, 19, 30)) if p is not None]
+    assert len(pushes) >= 2
+    truth = theta_of_model(world.model, world.index)
+    thetas = np.stack([truth, truth * np.r_[1.3, 1, 1, 1, 0.6, np.full(6, 1.3)]])
+    full = preview.run(thetas, pushes, 5, 25).instants
+
+    def accept(inst):  # refuse some instants: the slow ones
+        return None if np.linalg.norm(inst.velocity) < 0.004 else inst.force.tobytes()
+
+    cut = preview.run(thetas, pushes, 5, 25, accept=accept, keep=2).instants
+    assert set(cut) == set(full)
+    n_cut = 0
+    for key, instants in full.items():
+        expect = [x for x in (accept(i) for i in instants) if x is not None][:2]
+        assert cut[key] == expect
+        n_cut += len(expect) < len(instants)
+    assert n_cut > 0  # the test exercises the early stop
+    with pytest.raises(ValueError, match="keep"):
+        preview.run(thetas, pushes, 5, 25, keep=0)
+
+
 def test_slope_weights_reproduce_the_least_squares_slope():
     """Oracle: numpy's polyfit slope of the running sum of random accelerations equals the
     kernel-weighted accelerations (all rows sampled); the weights are a convex combination

@@ -45,8 +45,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.stats import chi2
 
+from poke_gym.belief.chi2 import chi2_quantile
 from poke_gym.belief.particles import N_PARAMS, to_physical
 
 __all__ = ["ProfileSearch", "ScoreFn"]
@@ -202,7 +202,7 @@ class ProfileSearch:
         its = self.iterations if iterations is None else int(iterations)
         best_z, best_l = self._climb(score, z, log_lik, metric_floor, self._climb_rng, its)
         for lv in self.levels:
-            thr = best_l - 0.5 * float(chi2.ppf(lv, df=1))
+            thr = best_l - 0.5 * chi2_quantile(lv, 1)
             self._search_level(lv, thr, score, z, log_lik, best_z, metric_floor, self._rngs[lv],
                                its)
 

@@ -34,7 +34,9 @@ caller's (``agents/preview.py``).
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -135,12 +137,13 @@ class PreviewRun:
     Attributes
     ----------
     instants : ``{(behaviour, j): [PreviewInstant, ...]}`` for every push and particle ``j``,
-        in step order (the sampled steps without tip contact left out).
+        in step order (the sampled steps without tip contact left out); the items of
+        ``PushPreview.run``'s ``accept`` in their place when it is given one.
     steps : MuJoCo steps the batched rollouts ran.
     seconds : wall time of the batched rollout calls alone, s.
     """
 
-    instants: dict[tuple[int, int], list[PreviewInstant]]
+    instants: dict[tuple[int, int], list[Any]]
     steps: int
     seconds: float
 
@@ -388,15 +391,21 @@ class PushPreview:
         """
         rows = np.arange(max(row - half, 0), min(row + half, len(states) - 1) + 1)
         forces = []
+        point = None
         for r in rows[::_FORCE_EVERY]:
             f, pt = self._contact(model, data, states[r], controls[r])
             if pt is None:
                 return None
             forces.append(f)
+            if r == row:  # the instant's own step (a pure function of its state and command)
+                point = pt
         force = slope_weights(rows, rows[::_FORCE_EVERY]) @ np.asarray(forces)
-        _, point = self._contact(model, data, states[row], controls[row])
         if point is None:
-            return None
+            _, point = self._contact(model, data, states[row], controls[row])
+            if point is None:
+                return None
+        else:  # leave ``data`` at the instant's step, as the reads below expect
+            mujoco.mj_setState(model, data, states[row], STATE_SPEC)
         v, w, acc, alpha = self._window_kinematics(states, rows)
         a = self.index.obj_qpos
         return PreviewInstant(time=float(data.time), position=data.qpos[a:a + 3].copy(),
@@ -405,7 +414,8 @@ class PushPreview:
                               contact_point=point)
 
     def run(self, thetas: NDArray[np.float64], pushes: list[Push], n_instants: int,
-            half_window: int) -> PreviewRun:
+            half_window: int, accept: Callable[[PreviewInstant], Any] | None = None,
+            keep: int | None = None) -> PreviewRun:
         """Preview ``pushes`` for every parameter vector (one batched rollout per push length).
 
         Parameters
@@ -415,19 +425,25 @@ class PushPreview:
         n_instants : steps sampled per push, evenly spread over the second half of the push
             proper (after the gap).
         half_window : half width of each instant's window, steps.
+        accept : optional ``accept(instant) -> item or None``; each push's list then holds
+            the items of its instants, in step order, the refused (None) left out.
+        keep : stop a (push, particle) once its list holds ``keep`` entries (None: every
+            sampled step). Each instant is a pure function of its own states and commands
+            (:meth:`_contact` sets the whole physics state; ``mj_forward`` starts its solver
+            from a zero warm start), so the kept entries are those of the full list's head.
 
         Returns
         -------
-        PreviewRun
+        PreviewRun (its lists hold the ``accept`` items when one is given)
 
         Raises
         ------
         ValueError
-            If ``n_instants`` or ``half_window`` is below 1.
+            If ``n_instants``, ``half_window`` or ``keep`` is below 1.
         """
-        if int(n_instants) < 1 or int(half_window) < 1:
-            raise ValueError(f"PushPreview.run: n_instants and half_window must be >= 1, got "
-                             f"{n_instants} and {half_window}")
+        if int(n_instants) < 1 or int(half_window) < 1 or (keep is not None and int(keep) < 1):
+            raise ValueError(f"PushPreview.run: n_instants, half_window and keep must be >= 1, "
+                             f"got {n_instants}, {half_window} and {keep}")
         models = self.models(thetas)
         scratch = [mujoco.MjData(model) for model in models]
         out: dict[tuple[int, int], list[PreviewInstant]] = {}
@@ -440,8 +456,14 @@ class PushPreview:
                 rows = np.linspace(push.push_start + 0.5 * (length - push.push_start),
                                    length - 1, int(n_instants)).astype(int)
                 for j, (model, data) in enumerate(zip(models, scratch, strict=True)):
-                    found = (self.instant(model, data, states[g * len(models) + j],
-                                          push.controls, int(r), int(half_window))
-                             for r in rows)
-                    out[(push.behaviour, j)] = [i for i in found if i is not None]
+                    items: list[Any] = []
+                    for r in rows:
+                        inst = self.instant(model, data, states[g * len(models) + j],
+                                            push.controls, int(r), int(half_window))
+                        item = inst if inst is None or accept is None else accept(inst)
+                        if item is not None:
+                            items.append(item)
+                            if keep is not None and len(items) >= int(keep):
+                                break
+                    out[(push.behaviour, j)] = items
         return PreviewRun(out, steps, seconds)

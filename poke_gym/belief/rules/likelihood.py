@@ -23,8 +23,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.stats import chi2
 
+from poke_gym.belief.chi2 import chi2_quantile
 from poke_gym.belief.rules.base import LogLikRule
 
 if TYPE_CHECKING:
@@ -82,7 +82,7 @@ def wilks_region(
     if not 0.0 < level < 1.0:
         raise ValueError(f"level must be in (0, 1), got {level}")
     ll = np.asarray(log_lik, dtype=np.float64)
-    thr = 0.5 * (float(chi2.ppf(level, df=1)) + float(slack))
+    thr = 0.5 * (chi2_quantile(level, 1) + float(slack))
     mask = ll >= ll.max() - thr
     k = min(int(min_count), ll.size)
     if mask.sum() < k:
@@ -195,7 +195,7 @@ class LikelihoodRule(LogLikRule):
         cumulative log-likelihoods), at least ``min_region`` of them: for the joint set
         ``-2 (l - l_max) <= chi2_{region_dof}(level) + slack``, for the marginal intervals
         the profile region ``-2 (l - l_max) <= chi2_1(level) + slack``."""
-        extra = float(chi2.ppf(level, df=self.region_dof) - chi2.ppf(level, df=1)) if joint \
+        extra = float(chi2_quantile(level, self.region_dof) - chi2_quantile(level, 1)) if joint \
             else 0.0
         return wilks_region(log_lik, level, self.min_region, self.slack + extra)
 
@@ -266,7 +266,7 @@ class LikelihoodRule(LogLikRule):
         """``chi2_{region_dof}(level)``: twice the region's log-likelihood threshold (a
         particle that far below the best rarely enters the region after more data unless
         the best ones lose a lot)."""
-        return float(chi2.ppf(level, df=self.region_dof))
+        return chi2_quantile(level, self.region_dof)
 
     def diagnostics(self, belief: BeliefState) -> dict[str, float]:
         ll = belief.candidate_log_lik
