@@ -9,7 +9,7 @@ loads the compiled kernels), and compared in the same run with:
 - ``bare``: the same number of MuJoCo steps with plain ``mj_step`` on one thread (the world's
   model, from its current state), measured here.
 
-Prints the decision time (target: at most 5 s on 2 cores) and the ratios.
+Prints the decision time (issue 16's target: at most 1 s at 256 particles on 2 cores) and the ratios.
 
 Example::
 
@@ -76,7 +76,7 @@ def main(argv: list[str] | None = None) -> None:
         dec, rs = statistics.median(times), statistics.median(roll)
         print(f"{name:10s} {dec:10.2f} {rs:10.2f} {bare:8.2f} {steps:7d} "
               f"{dec / max(rs, 1e-9):9.2f} {dec / max(bare, 1e-9):7.2f}")
-    print(f"(target: decision <= 5 s; machine load {np.round(_load(), 1)})")
+    print(f"(target: decision <= 1 s; machine load {np.round(_load(), 1)})")
     env.close()
 
 
