@@ -9,7 +9,8 @@ loads the compiled kernels), and compared in the same run with:
 - ``bare``: the same number of MuJoCo steps with plain ``mj_step`` on one thread (the world's
   model, from its current state), measured here.
 
-Prints the decision time (issue 16's target: at most 1 s at 256 particles on 2 cores) and the ratios.
+Prints the decision time (issue 16's target: at most 1 s at 256 particles on 2 cores) and
+the ratios.
 
 Example::
 

@@ -28,11 +28,12 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from benchmarks.filter_study import HEADLINE
 from poke_gym import LEARNED_PARAMETERS
 from training import results_io
 from training.runner import Backend, add_backend_arguments, run_episodes
 
-COVERAGE_PARAMS = ("mass", "mu", "com_x", "com_y", "com_z")
+COVERAGE_PARAMS = HEADLINE
 WIDTH_PARAMS = LEARNED_PARAMETERS
 COVERAGE_MIN = 0.95
 WIDTH_MAX = 0.40

@@ -15,9 +15,11 @@ def test_equals_scipys_quantile_bit_for_bit(level, df):
     first = chi2_quantile(level, df)
     assert first == float(chi2.ppf(level, df=df))
     assert chi2_quantile(level, df) == first  # the remembered value
+    assert chi2_quantile(np.asarray(level), float(df)) == first  # a 0-d array, a float df
 
 
-@pytest.mark.parametrize("level, df", [(0.0, 1), (1.0, 1), (0.95, 0), (0.95, 1.5)])
+@pytest.mark.parametrize("level, df", [(0.0, 1), (1.0, 1), (0.95, 0), (0.95, 1.5),
+                                       (0.95, float("nan")), ("high", 1)])
 def test_bad_arguments_raise(level, df):
     with pytest.raises(ValueError, match="chi2_quantile"):
         chi2_quantile(level, df)

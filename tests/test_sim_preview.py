@@ -119,7 +119,29 @@ def test_accept_and_keep_give_the_head_of_the_full_run():
         n_cut += len(expect) < len(instants)
     assert n_cut > 0  # the test exercises the early stop
     with pytest.raises(ValueError, match="keep"):
-        preview.run(thetas, pushes, 5, 25, keep=0)
+        preview.run(thetas, pushes, 5, 25, keep=-1)
+    empty = preview.run(thetas, pushes, 5, 25, keep=0).instants
+    assert set(empty) == set(full) and not any(empty.values())
+
+
+def test_an_instant_does_not_depend_on_what_its_scratch_data_held():
+    """A warm start left in the scratch data (MuJoCo before 3.3.6 wrote it in every
+    ``mj_forward``) changes no instant, bit for bit: the early stop above relies on it."""
+    world = _world()
+    preview = _preview(world)
+    push = preview.plan_push(world.behaviours[0], preview.view(), 0.004, 0.8)
+    truth = theta_of_model(world.model, world.index)
+    models = preview.models(truth[None])
+    states, _, _ = preview.roll(models, [push])
+    row = len(push.controls) - 30
+    fresh = preview.instant(models[0], mujoco.MjData(models[0]), states[0], push.controls,
+                            row, 25)
+    dirty = mujoco.MjData(models[0])
+    dirty.qacc_warmstart[:] = np.random.default_rng(0).normal(size=dirty.qacc_warmstart.shape)
+    again = preview.instant(models[0], dirty, states[0], push.controls, row, 25)
+    assert fresh is not None and again is not None
+    for name in ("force", "contact_point", "position", "velocity", "acceleration"):
+        assert getattr(again, name).tobytes() == getattr(fresh, name).tobytes(), name
 
 
 def test_slope_weights_reproduce_the_least_squares_slope():

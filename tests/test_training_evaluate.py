@@ -248,7 +248,7 @@ def test_summary_statistics_match_an_independent_computation(run_dir: pathlib.Pa
         ep = [r for r in rows if r["agent"] == agent]
         final = {(r["object"], r["seed"]): _score(r) for r in ep if r["experiment"] == "4"}
         finals[agent] = final
-        value = float(table[agent]["final width (IQM)"].split()[0])
+        value = float(table[agent]["final score (IQM)"].split()[0])
         assert value == pytest.approx(sps.trim_mean(list(final.values()), 0.25), rel=2e-3)
         halves = []
         for o in ("box-0", "prism-1"):
@@ -427,10 +427,24 @@ def test_an_agents_intervals_do_not_depend_on_the_other_agents(tmp_path, run_dir
 def test_nan_interval_is_rejected() -> None:
     env = FakePokeEnv("box-0", 3)
     _, info = env.reset(seed=0)
-    prior, truth = ev._prior(info)
+    prior, truth, env_ratios = ev._prior(info)
+    assert not env_ratios  # the fake env reports no support: widths over its reset intervals
     info["intervals"]["mu"] = (np.nan, 1.0)
     with pytest.raises(ValueError, match="mu"):
-        ev.episode_row(info, prior, truth, "experiment 1")
+        ev.episode_row(info, prior, truth, "experiment 1", env_ratios)
+
+
+def test_a_bad_env_width_ratio_is_named() -> None:
+    env = FakePokeEnv("box-0", 3)
+    _, info = env.reset(seed=0)
+    info["support"] = {p: (lo - 1.0, hi + 1.0) for p, (lo, hi) in info["intervals"].items()}
+    info["width_ratios"] = {p: 0.5 for p in PARAMETER_NAMES}
+    prior, truth, env_ratios = ev._prior(info)
+    assert env_ratios and prior == info["support"]
+    assert ev.episode_row(info, prior, truth, "reset", env_ratios)["width_com_z"] == 0.5
+    del info["width_ratios"]["com_z"]
+    with pytest.raises(ValueError, match=r"width_ratios'\]\['com_z'\] missing"):
+        ev.episode_row(info, prior, truth, "experiment 1", env_ratios)
 
 
 def test_builtin_object_names() -> None:
@@ -524,7 +538,11 @@ def test_real_env_smoke(tmp_path: pathlib.Path) -> None:
     env.close()
     for p in PARAMETER_NAMES:
         assert float(rows[0][f"width_{p}"]) == info["width_ratios"][p]
-    assert float(rows[0]["width_mass"]) == 1.0 and float(rows[0]["width_mu"]) == 1.0
+        # oracle: the interval over the support, and the error over the same denominator
+        (lo, hi), (slo, shi) = info["intervals"][p], info["support"][p]
+        assert float(rows[0][f"width_{p}"]) == pytest.approx((hi - lo) / (shi - slo), rel=1e-12)
+        assert float(rows[0][f"err_{p}"]) == pytest.approx(
+            abs(0.5 * (lo + hi) - info["truth"][p]) / (shi - slo), rel=1e-12)
     assert float(rows[0]["width"]) == pytest.approx(sum(info["width_ratios"].values()))
     for r in rows:
         assert np.isfinite(float(r["width"]))

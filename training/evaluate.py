@@ -94,7 +94,8 @@ def object_spec(name: str) -> Any:
 
 
 def make_poke_env(object_name: str, *, n_particles: int, experiments: int) -> gym.Env:
-    """``UnknownObjectPoke-v0`` on a built-in object, with the belief size and budget.
+    """``UnknownObjectPoke-v0`` on a named object (:func:`object_spec`), with the belief size
+    and budget.
 
     The env is made with ``gymnasium.make`` (``budget`` = experiments: the episode length).
     If the env takes no object-spec keyword (``obj``/``object_spec``), the spec is set on the
@@ -113,7 +114,7 @@ def make_poke_env(object_name: str, *, n_particles: int, experiments: int) -> gy
                    budget=int(experiments), **kwargs)
     if key is None:
         if not hasattr(env.unwrapped, "object_spec"):
-            raise ValueError("UnknownObjectPoke-v0 accepts no built-in object (no obj= keyword "
+            raise ValueError("UnknownObjectPoke-v0 accepts no named object (no obj= keyword "
                              "and no object_spec attribute)")
         env.unwrapped.object_spec = spec
     return env
@@ -173,11 +174,12 @@ def _interval(info: Mapping[str, Any], name: str, where: str, key: str = "interv
 
 
 def episode_row(info: Mapping[str, Any], prior: Mapping[str, tuple[float, float]],
-                truth: Mapping[str, float], where: str) -> dict[str, Any]:
+                truth: Mapping[str, float], where: str, env_ratios: bool = False
+                ) -> dict[str, Any]:
     """Normalised widths, errors and coverage of one ``info``.
 
-    ``prior`` is the normaliser of each parameter (:func:`_prior`: the env's support). A
-    parameter's width is the env's own ``info["width_ratios"]`` when it reports them (the one
+    ``prior`` is the normaliser of each parameter (:func:`_prior`: the env's support). With
+    ``env_ratios`` a parameter's width is the env's own ``info["width_ratios"]`` (the one
     definition of a width ratio), else the interval's width over the normaliser's.
 
     Returns
@@ -190,14 +192,11 @@ def episode_row(info: Mapping[str, Any], prior: Mapping[str, tuple[float, float]
     """
     row: dict[str, Any] = {}
     total = 0.0
-    ratios = info.get("width_ratios")
     for p in PARAMETER_NAMES:
         lo, hi = _interval(info, p, where)
         plo, phi = prior[p]
         t = float(truth[p])
-        w = float(ratios[p]) if ratios is not None else (hi - lo) / (phi - plo)
-        if not np.isfinite(w) or w < 0:
-            raise ValueError(f"{where}: width ratio of {p} is not finite and >= 0: {w}")
+        w = _env_ratio(info, p, where) if env_ratios else (hi - lo) / (phi - plo)
         total += w
         row[f"width_{p}"] = w
         row[f"err_{p}"] = abs(0.5 * (lo + hi) - t) / (phi - plo)
@@ -217,10 +216,25 @@ def episode_row(info: Mapping[str, Any], prior: Mapping[str, tuple[float, float]
     return row
 
 
-def _prior(info: Mapping[str, Any]) -> tuple[dict[str, tuple[float, float]], dict[str, float]]:
-    """The normalisers (the env's ``info["support"]``, else the reset intervals) and the truth,
-    from reset's ``info``."""
-    key = "support" if "support" in info else "intervals"
+def _env_ratio(info: Mapping[str, Any], name: str, where: str) -> float:
+    try:
+        w = float(info["width_ratios"][name])
+    except (KeyError, TypeError, ValueError) as exc:
+        raise ValueError(f"{where}: info['width_ratios'][{name!r}] missing or not a number"
+                         ) from exc
+    if not np.isfinite(w) or w < 0:
+        raise ValueError(f"{where}: info['width_ratios'][{name!r}] is not finite and >= 0: {w}")
+    return w
+
+
+def _prior(info: Mapping[str, Any]
+           ) -> tuple[dict[str, tuple[float, float]], dict[str, float], bool]:
+    """From reset's ``info``: the normalisers, the truth and whether the env's own width
+    ratios are used. An env that reports both ``support`` and ``width_ratios`` (v0) is
+    normalised by its support and its ratios are taken; any other by its reset intervals,
+    the widths computed here."""
+    env_ratios = "support" in info and "width_ratios" in info
+    key = "support" if env_ratios else "intervals"
     prior = {p: _interval(info, p, "reset", key) for p in PARAMETER_NAMES}
     for p, (lo, hi) in prior.items():
         if not hi > lo:
@@ -233,7 +247,7 @@ def _prior(info: Mapping[str, Any]) -> tuple[dict[str, tuple[float, float]], dic
     bad = [p for p, v in truth.items() if not np.isfinite(v)]
     if bad:
         raise ValueError(f"reset: info['truth'] is not finite for {bad}")
-    return prior, truth
+    return prior, truth, env_ratios
 
 
 def run_episode(task: EpisodeTask) -> list[dict[str, Any]]:
@@ -249,10 +263,10 @@ def run_episode(task: EpisodeTask) -> list[dict[str, Any]]:
         agent = make_agent(task.agent)
         obs, info = env.reset(seed=env_seed)
         agent.reset(env, seed=agent_seed)
-        prior, truth = _prior(info)
+        prior, truth, env_ratios = _prior(info)
         base = {"agent": task.agent, "object": task.obj, "seed": task.seed_index,
                 "env_seed": env_seed}
-        row = episode_row(info, prior, truth, "reset")
+        row = episode_row(info, prior, truth, "reset", env_ratios)
         rows = [{**base, "experiment": 0, "action": -1, "reward": 0.0, "padded": 0, **row}]
         done = False
         for k in range(1, task.experiments + 1):
@@ -260,7 +274,7 @@ def run_episode(task: EpisodeTask) -> list[dict[str, Any]]:
                 agent.observe(info)
                 action = int(agent.act(obs, info))
                 obs, reward, terminated, truncated, info = env.step(action)
-                row = episode_row(info, prior, truth, f"experiment {k}")
+                row = episode_row(info, prior, truth, f"experiment {k}", env_ratios)
                 rows.append({**base, "experiment": k, "action": action,
                              "reward": float(reward), "padded": 0, **row})
                 done = bool(terminated or truncated)

@@ -50,9 +50,9 @@ def width_figure(tables: Mapping[str, Any], path: pathlib.Path) -> None:
     for i, (a, t) in enumerate(tables["agents"].items()):
         _band(ax, t["width"], a, colors(i % 10))
     ax.set_xlabel("experiments")
-    score = list(tables.get("score", ()))
-    ax.set_ylabel(f"summed normalised width\n({', '.join(score)}; prior = {len(score)})",
-                  fontsize=9)
+    score = list(tables["score"])
+    ax.set_ylabel(f"score: summed normalised width\n({', '.join(score)}; support = "
+                  f"{len(score)})", fontsize=9)
     ax.set_title(f"Bound width, IQM with {100 * tables['level']:g}% bootstrap bands")
     ax.set_ylim(bottom=0.0)
     ax.grid(alpha=0.3)

@@ -2,7 +2,7 @@
 
 Layout of an output directory ``DIR``::
 
-    DIR/config.json                 the settings that determine the episodes' results
+    DIR/config.json                 the settings of the last run (episodes and summary)
     DIR/episodes/<agent>__<object>__s<seed>.json   one finished episode (rows + its key)
     DIR/results.csv                 every requested episode's rows, rebuilt from episodes/
     DIR/summary.md, DIR/*.png       built from results.csv's rows
@@ -29,8 +29,9 @@ from typing import Any
 from poke_gym.atomic import atomic_write
 
 Row = dict[str, Any]
-EPISODE_FORMAT = 1
-"""Version of the episode-file layout (bumped on incompatible changes)."""
+EPISODE_FORMAT = 2
+"""Version of the episode-file layout (bumped on incompatible changes; 2: the widths and
+errors are normalised by the env's support, so files of format 1 are run again)."""
 
 _SAFE = re.compile(r"^[A-Za-z0-9_.+-]+$")
 
@@ -164,17 +165,20 @@ def summary_markdown(tables: Mapping[str, Any], cfg: Any) -> str:
         f"Agents {', '.join(agents)}; {len(cfg.objects)} objects ({', '.join(cfg.objects)}); "
         f"{cfg.episodes} seeds per object (root seed {cfg.seed}); {k} experiments per episode; "
         f"{cfg.n_particles} particles; {cfg.n_boot} bootstrap replicates.", "",
-        f"Width = the score: the summed normalised bound width of {', '.join(score)} (each "
-        "parameter's 95% credal interval width over the prior's support, the env's "
-        f"`width_ratios`; {len(score)} = nothing learned). The per-parameter tables below "
-        "give every parameter. IQM = interquartile mean over "
+        f"Score = the summed normalised bound width of {', '.join(score)} (each parameter's "
+        "95% credal interval width over the prior's support, the env's `width_ratios`; "
+        f"{len(score)} = the whole support). The per-parameter tables below give every "
+        "parameter. IQM = interquartile mean over "
         f"episodes; brackets: {pct} stratified-bootstrap confidence intervals (seeds resampled "
-        "within each object; rliable). Halving = experiments until the width is at most half "
-        f"the prior's (median; >{k} = not within the budget)."
+        "within each object; rliable). "
+        + (f"Final / {ref}'s = the final score's IQM over {ref}'s (the two resampled "
+           "independently; below 1 = narrower). " if ref else "")
+        + "Halving = experiments until the score is at most half its value at reset "
+        f"(median; >{k} = not within the budget)."
         + (f" P(narrower than {ref}) = probability of improvement: the chance that the "
-           f"agent's final width is below {ref}'s on the same object (ties count half), "
+           f"agent's final score is below {ref}'s on the same object (ties count half), "
            "averaged over the objects; 0.5 = no difference." if ref else ""), "",
-        "| agent | episodes | final width (IQM) | "
+        "| agent | episodes | final score (IQM) | "
         + (f"final / {ref}'s | P(narrower than {ref}) | " if ref else "")
         + "experiments to halve (median) |",
         "|---|---|---|" + ("---|---|" if ref else "") + "---|",

@@ -12,12 +12,21 @@ from functools import lru_cache
 from scipy.stats import chi2
 
 
-@lru_cache(maxsize=256)
 def chi2_quantile(level: float, df: int) -> float:
     """``float(scipy.stats.chi2.ppf(level, df))``; ValueError for a level outside (0, 1) or a
-    df below 1 (scipy would return NaN)."""
-    if not 0.0 < float(level) < 1.0:
+    df that is not a positive integer (scipy would return NaN)."""
+    try:
+        lv, d = float(level), float(df)
+    except (TypeError, ValueError) as exc:
+        raise ValueError(f"chi2_quantile: level and df must be numbers, got {level!r}, "
+                         f"{df!r}") from exc
+    if not 0.0 < lv < 1.0:
         raise ValueError(f"chi2_quantile: level must be in (0, 1), got {level}")
-    if int(df) < 1 or int(df) != df:
+    if not (d >= 1 and d == int(d)):
         raise ValueError(f"chi2_quantile: df must be a positive integer, got {df}")
+    return _quantile(lv, int(d))
+
+
+@lru_cache(maxsize=256)
+def _quantile(level: float, df: int) -> float:
     return float(chi2.ppf(level, df=df))

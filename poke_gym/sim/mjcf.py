@@ -31,6 +31,8 @@ from __future__ import annotations
 import os
 import pathlib
 import xml.etree.ElementTree as ET
+from collections.abc import Mapping
+from types import MappingProxyType
 
 import mujoco
 import numpy as np
@@ -57,10 +59,10 @@ MjcfSource = str | os.PathLike[str]
 EXAMPLE_MESH_OBJECT: pathlib.Path = pathlib.Path(__file__).parent / "assets" / "wedge.xml"
 """An example user object: a wooden wedge (right triangular prism, 12 x 8 x 6 cm, density
 600 kg/m^3, mu 0.4) whose mesh is an OBJ file next to the document."""
-EXAMPLE_OBJECTS: dict[str, pathlib.Path] = {
+EXAMPLE_OBJECTS: Mapping[str, pathlib.Path] = MappingProxyType({
     "wedge": EXAMPLE_MESH_OBJECT,
     "lamp": pathlib.Path(__file__).parent / "assets" / "lamp.xml",
-}
+})
 """The example user objects by name: ``wedge`` (a ``<mujoco>`` document with a mesh) and
 ``lamp`` (a ``<body>`` fragment of primitive geoms: a steel disc under an off-centre plastic
 column, 0.82 kg, mu 0.3). ``training.evaluate`` takes these names as objects."""

@@ -368,6 +368,7 @@ class PushPreview:
                                                      NDArray[np.float64] | None]:
         """Tip force on the object (N) and contact point (m, or None) in ``state``."""
         mujoco.mj_setState(model, data, state, STATE_SPEC)
+        data.qacc_warmstart[:] = 0.0  # not part of the state: the solver starts from zero
         data.ctrl[:] = ctrl
         mujoco.mj_forward(model, data)
         return tip_contact(model, data, self.index.tip_geom, self.index.geoms)
@@ -429,8 +430,8 @@ class PushPreview:
             the items of its instants, in step order, the refused (None) left out.
         keep : stop a (push, particle) once its list holds ``keep`` entries (None: every
             sampled step). Each instant is a pure function of its own states and commands
-            (:meth:`_contact` sets the whole physics state; ``mj_forward`` starts its solver
-            from a zero warm start), so the kept entries are those of the full list's head.
+            (:meth:`_contact` sets the whole physics state and zeroes the solver's warm
+            start), so the kept entries are those of the full list's head; 0 keeps nothing.
 
         Returns
         -------
@@ -439,14 +440,14 @@ class PushPreview:
         Raises
         ------
         ValueError
-            If ``n_instants``, ``half_window`` or ``keep`` is below 1.
+            If ``n_instants`` or ``half_window`` is below 1, or ``keep`` below 0.
         """
-        if int(n_instants) < 1 or int(half_window) < 1 or (keep is not None and int(keep) < 1):
-            raise ValueError(f"PushPreview.run: n_instants, half_window and keep must be >= 1, "
-                             f"got {n_instants}, {half_window} and {keep}")
+        if int(n_instants) < 1 or int(half_window) < 1 or (keep is not None and int(keep) < 0):
+            raise ValueError(f"PushPreview.run: n_instants and half_window must be >= 1 and "
+                             f"keep >= 0, got {n_instants}, {half_window} and {keep}")
         models = self.models(thetas)
         scratch = [mujoco.MjData(model) for model in models]
-        out: dict[tuple[int, int], list[PreviewInstant]] = {}
+        out: dict[tuple[int, int], list[Any]] = {}
         steps, seconds = 0, 0.0
         for length in sorted({len(p.controls) for p in pushes}):
             group = [p for p in pushes if len(p.controls) == length]
@@ -457,7 +458,7 @@ class PushPreview:
                                    length - 1, int(n_instants)).astype(int)
                 for j, (model, data) in enumerate(zip(models, scratch, strict=True)):
                     items: list[Any] = []
-                    for r in rows:
+                    for r in rows if keep is None or int(keep) > 0 else ():
                         inst = self.instant(model, data, states[g * len(models) + j],
                                             push.controls, int(r), int(half_window))
                         item = inst if inst is None or accept is None else accept(inst)
