@@ -39,7 +39,7 @@ def _frames(path: Path) -> list[np.ndarray]:
 @pytest.mark.parametrize("suffix", [".mp4", ".gif"])
 def test_replay_writes_a_playable_video_of_the_evaluated_episode(tmp_path: Path,
                                                                  suffix: str) -> None:
-    from training.evaluate import DEFAULT_ENV_FACTORY, EpisodeTask, run_episode
+    from training.evaluate import DEFAULT_ENV_FACTORY, EpisodeTask, make_poke_env, run_episode
 
     cfg = ReplayConfig("random", "box-0", 3, tmp_path / f"episode{suffix}", **SMALL)
     if suffix == ".gif":
@@ -58,9 +58,12 @@ def test_replay_writes_a_playable_video_of_the_evaluated_episode(tmp_path: Path,
     # the filmed episode is the one training.evaluate runs (the film does not perturb it)
     task = EpisodeTask("random", "box-0", 0, 3, 2, 16, DEFAULT_ENV_FACTORY)
     last = run_episode(task)[-1]
+    env = make_poke_env("box-0", n_particles=16, experiments=2)
+    support = env.reset(seed=task.seeds()[0])[1]["support"]  # evaluate's normaliser
+    env.close()
     for p, (lo, hi) in res["intervals"].items():
         width = last[f"width_{p}"]
-        assert (hi - lo) == pytest.approx(width * (res["prior"][p][1] - res["prior"][p][0]),
+        assert (hi - lo) == pytest.approx(width * (support[p][1] - support[p][0]),
                                           rel=1e-12, abs=0), p
 
 
