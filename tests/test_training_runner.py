@@ -26,16 +26,21 @@ from training.runner import Backend, EpisodeFailed, run_episodes
 TESTS = pathlib.Path(__file__).resolve().parent
 ROOT = TESTS.parent
 SLOW = "test_training_runner:make_slow_env"
-STEP_SECONDS = 0.12  # a 4-step episode takes ~0.5 s: the run cannot end before the interrupt
+STEP_SECONDS_VAR = "POKE_TEST_STEP_SECONDS"
+"""Seconds each step of the slow env sleeps (0 when unset). The interrupted command line sets
+1 s: a 4-step episode then takes 4 s of wall time, whatever the load, and the run cannot end
+before the interrupt; the in-process runs (reference, resume) leave it unset and run fast."""
 
 
 def make_slow_env(object_name: str, *, n_particles: int, experiments: int):
-    """The fake env of test_training_evaluate, each step taking STEP_SECONDS (time to interrupt)."""
+    """The fake env of test_training_evaluate, each step sleeping ``$POKE_TEST_STEP_SECONDS``
+    (time to interrupt)."""
     env = test_training_evaluate.FakePokeEnv(object_name, experiments)
     step = env.step
+    seconds = float(os.environ.get(STEP_SECONDS_VAR, "0"))
 
     def slow_step(action):
-        time.sleep(STEP_SECONDS)
+        time.sleep(seconds)
         return step(action)
 
     env.step = slow_step
@@ -125,7 +130,8 @@ def _interrupt_cli(out: pathlib.Path, backend: str, after: int) -> str:
            "--n-particles", str(cfg.n_particles), "--n-boot", str(cfg.n_boot),
            "--env-factory", SLOW, "--out", str(out), "--no-plots", "--backend", backend,
            "--workers", "2"]
-    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(TESTS), str(ROOT)])}
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(TESTS), str(ROOT)]),
+           STEP_SECONDS_VAR: "1.0"}
     proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 180
