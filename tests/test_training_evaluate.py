@@ -282,7 +282,7 @@ def test_summary_statistics_match_an_independent_computation(run_dir: pathlib.Pa
 def test_reach_of_randoms_final_width_matches_the_csv(run_dir: pathlib.Path) -> None:
     rows = _rows(run_dir / "results.csv")
     text = (run_dir / "summary.md").read_text()
-    section = text.split("## Experiments to reach random's final width")[1].split("##")[0]
+    section = text.split("## Experiments to reach random's final score")[1].split("##")[0]
 
     def curve(agent: str) -> np.ndarray:
         ep = [r for r in rows if r["agent"] == agent]

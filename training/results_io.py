@@ -127,8 +127,8 @@ def _reach_section(tables: Mapping[str, Any], agents: Sequence[str], k: int, pct
     if ref is None:
         return []
     final = tables["agents"][ref]["final"].value
-    lines = ["", f"## Experiments to reach {ref}'s final width", "",
-             f"Experiments until the agent's IQM width curve is down to {ref}'s final IQM width "
+    lines = ["", f"## Experiments to reach {ref}'s final score", "",
+             f"Experiments until the agent's IQM score curve is down to {ref}'s final IQM score "
              f"({_fmt(final)} after {k}), linear interpolation between experiments; ratio = that "
              f"over {ref}'s budget of {k}. Brackets: {pct} bootstrap intervals (independent "
              f"stratified resamples of {ref}'s episodes, for the target, and of the agent's); "
