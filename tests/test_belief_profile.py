@@ -112,3 +112,70 @@ def test_bad_settings_are_refused(kw, word):
     args = {"levels": (0.95,), "iterations": 1, "batch": 2, **kw}
     with pytest.raises(ValueError, match=word):
         ProfileSearch(**args)
+
+
+def _ll(z: np.ndarray, m: np.ndarray, prec: np.ndarray) -> np.ndarray:
+    d = z - m
+    return -0.5 * np.einsum("ki,ij,kj->k", d, prec, d)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_share_of_the_parameters_keeps_the_others_in_the_region_and_covered(seed):
+    """``advance(share=...)`` after a converged search, on a region shrunk and shifted as
+    by new data: every edge point still lies in the new region, and with the resolution
+    margins every edge covers its analytic projection (a restarted edge left unsearched
+    adds the way back to its former point to its margin, a kept one its ray gap), at a
+    fraction of the full search's scores."""
+    m, cov = _gaussian(seed)
+    level, c = 0.95, chi2.ppf(0.95, 1)
+    mask = np.array([n in SEARCHED for n in PARAMETER_NAMES])
+    rng = np.random.default_rng(20 + seed)
+    z = rng.multivariate_normal(m, cov, size=128)
+    search = ProfileSearch((level,), iterations=40, batch=8, parameters=mask, seed=seed)
+    search.advance(_score(m, np.linalg.inv(cov), []), z, _ll(z, m, np.linalg.inv(cov)),
+                   np.full(N_PARAMS, 1e-6))
+    m2 = m + 0.3 * np.sqrt(np.diag(cov)) * rng.choice([-1.0, 1.0], N_PARAMS)
+    cov2 = 0.7 * cov
+    prec2 = np.linalg.inv(cov2)
+    z2 = rng.multivariate_normal(m2, cov2, size=128)
+    before = search.edges(level)
+    calls: list[int] = []
+    search.advance(_score(m2, prec2, calls), z2, _ll(z2, m2, prec2), np.full(N_PARAMS, 1e-6),
+                   iterations=3, share=0.2)
+    edges, res = search.edges(level), search.resolution(level)
+    best = float(np.max(_ll(z2, m2, prec2)))
+    own = np.sqrt((c - 2.0 * min(best, 0.0)) * np.diag(cov2)) + 1e-12
+    half = np.sqrt(c * np.diag(cov2))
+    for name in SEARCHED:
+        j, k = PARAMETER_NAMES.index(name), Z_INDEX[name]
+        lo, hi = edges[j]
+        wide = (lo - res[j, 0], hi + res[j, 1])
+        if name in ("mass", "mu"):
+            lo, hi, wide = np.log(lo), np.log(hi), np.log(wide)
+        assert m2[k] - own[k] <= lo and hi <= m2[k] + own[k], name
+        assert wide[0] <= m2[k] - half[k] and wide[1] >= m2[k] + half[k], name
+    # fewer scores than a full search of the same iterations
+    full = ProfileSearch((level,), iterations=40, batch=8, parameters=mask, seed=seed)
+    full.advance(_score(m, np.linalg.inv(cov), []), z, _ll(z, m, np.linalg.inv(cov)),
+                 np.full(N_PARAMS, 1e-6))
+    assert np.array_equal(before, full.edges(level), equal_nan=True)  # both started alike
+    full_calls: list[int] = []
+    full.advance(_score(m2, prec2, full_calls), z2, _ll(z2, m2, prec2),
+                 np.full(N_PARAMS, 1e-6), iterations=3)
+    assert sum(calls) < 0.6 * sum(full_calls)
+
+
+def test_share_one_is_the_full_search_and_a_bad_share_is_refused():
+    m, cov = _gaussian(4)
+    prec = np.linalg.inv(cov)
+    z = np.random.default_rng(5).multivariate_normal(m, cov, size=64)
+    ll = _ll(z, m, prec)
+    a = ProfileSearch((0.95,), iterations=3, batch=4, seed=2)
+    b = ProfileSearch((0.95,), iterations=3, batch=4, seed=2)
+    for _ in range(2):
+        a.advance(_score(m, prec, []), z, ll, np.full(N_PARAMS, 1e-6))
+        b.advance(_score(m, prec, []), z, ll, np.full(N_PARAMS, 1e-6), share=1.0)
+    assert np.array_equal(a.edges(0.95), b.edges(0.95))
+    for bad in (0.0, -0.5, 1.5, float("nan")):
+        with pytest.raises(ValueError, match="share"):
+            a.advance(_score(m, prec, []), z, ll, np.full(N_PARAMS, 1e-6), share=bad)
