@@ -93,6 +93,28 @@ def test_args_parse_from_command_line():
             parse_args(bad)
 
 
+def test_reward_settings_reach_the_env():
+    """``--reward-parameters`` and ``--geometry-weight`` become the env's reward settings
+    (``learned`` is poke_gym.LEARNED_PARAMETERS); by default neither is passed."""
+    import gymnasium as gym
+
+    from poke_gym import LEARNED_PARAMETERS
+    assert "reward_parameters" not in train_ppo.env_kwargs(Args())
+    assert "geometry_weight" not in train_ppo.env_kwargs(Args())
+    args = parse_args(["--reward-parameters", "learned", "--geometry-weight", "0"])
+    kw = train_ppo.env_kwargs(args)
+    assert kw["reward_parameters"] == tuple(LEARNED_PARAMETERS) and kw["geometry_weight"] == 0.0
+    cfg = gym.make("UnknownObjectPoke-v0", **kw).unwrapped.config
+    assert {n for n, _ in cfg.reward_parameters} == set(LEARNED_PARAMETERS)
+    assert cfg.geometry_weight == 0.0
+    kw = train_ppo.env_kwargs(parse_args(["--reward-parameters", "mass, mu"]))
+    assert kw["reward_parameters"] == ("mass", "mu")
+    for bad in (["--reward-parameters", "mass,foo"], ["--reward-parameters", ","],
+                ["--geometry-weight", "-1"], ["--geometry-weight", "inf"]):
+        with pytest.raises(ValueError, match=bad[0][2:].replace("-", "_")):
+            parse_args(bad)
+
+
 def test_run_name_format():
     name = ppo_args.run_name(Args(seed=4, exp_name="x"), now=0.0)
     assert name == "UnknownObjectPoke-v0__x__4__19700101-000000"

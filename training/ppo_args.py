@@ -44,6 +44,12 @@ class Args:
     """Experiments per episode (the env's budget: the episode length)."""
     object_family: str | None = None
     """Object family of the training objects (box, cylinder, prism, composite); None = any."""
+    reward_parameters: str | None = None
+    """The env's ``reward_parameters``: comma-separated parameter names, ``learned``
+    (``poke_gym.LEARNED_PARAMETERS``, the comparison's default score) or None (all eleven)."""
+    geometry_weight: float | None = None
+    """The env's ``geometry_weight`` (0: the reward is the parameters' width term alone);
+    None = the env's default."""
     n_steps: int = 96
     """Steps per env between PPO updates (rollout length)."""
     batch_size: int = 64
@@ -173,6 +179,11 @@ def validate(args: Args) -> None:
         v = float(getattr(args, name))
         if not (np.isfinite(v) and v > 0):
             raise ValueError(f"train_ppo: {name} must be finite and > 0, got {v!r}")
+    gw = args.geometry_weight
+    if gw is not None and not (np.isfinite(gw) and gw >= 0):
+        raise ValueError(f"train_ppo: geometry_weight must be finite and >= 0, got "
+                         f"{args.geometry_weight!r}")
+    reward_parameters(args.reward_parameters)
     if not (np.isfinite(args.ent_coef) and args.ent_coef >= 0):
         raise ValueError(f"train_ppo: ent_coef must be finite and >= 0, got {args.ent_coef!r}")
     if args.resume and args.run_name is None:
@@ -181,6 +192,23 @@ def validate(args: Args) -> None:
         raise ValueError("train_ppo: n_steps * n_envs must be at least 2 (PPO advantage "
                          "normalisation needs two samples)")
     layers(args.net_arch)
+
+
+def reward_parameters(text: str | None) -> tuple[str, ...] | None:
+    """``"learned"`` -> ``poke_gym.LEARNED_PARAMETERS``, ``"mass,mu"`` -> ``("mass", "mu")``,
+    None -> None; ValueError naming an unknown parameter."""
+    from poke_gym import LEARNED_PARAMETERS, PARAMETER_NAMES
+
+    if text is None:
+        return None
+    if text.strip() == "learned":
+        return tuple(LEARNED_PARAMETERS)
+    names = tuple(s.strip() for s in text.split(",") if s.strip())
+    bad = [n for n in names if n not in PARAMETER_NAMES]
+    if not names or bad:
+        raise ValueError(f"train_ppo: reward_parameters must be 'learned' or names from "
+                         f"{PARAMETER_NAMES}, got {text!r}")
+    return names
 
 
 def layers(net_arch: str) -> list[int]:

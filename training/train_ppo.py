@@ -40,7 +40,7 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 
 from training import ppo_callbacks as cb
-from training.ppo_args import Args, layers, parse_args, run_name, validate
+from training.ppo_args import Args, layers, parse_args, reward_parameters, run_name, validate
 from training.results_io import write_json
 from training.runner import single_threaded_children
 
@@ -49,10 +49,16 @@ RESUMABLE = ("total_timesteps", "resume", "progress", "plot", "verbose", "save_p
 
 
 def env_kwargs(args: Args) -> dict[str, Any]:
-    """Keyword arguments of ``gymnasium.make`` for the env (belief size, budget)."""
+    """Keyword arguments of ``gymnasium.make`` for the env (belief size, budget, object
+    family, the reward's parameters and geometry weight; defaults left out)."""
     kw: dict[str, Any] = {"n_particles": args.n_particles, "budget": args.budget}
     if args.object_family is not None:
         kw["object_family"] = args.object_family
+    names = reward_parameters(args.reward_parameters)
+    if names is not None:
+        kw["reward_parameters"] = names
+    if args.geometry_weight is not None:
+        kw["geometry_weight"] = float(args.geometry_weight)
     return kw
 
 
