@@ -20,6 +20,7 @@ from training.stats import (
     interval,
     iqm,
     iqm_points,
+    iqm_ratio,
     probability_of_improvement,
     reach_estimates,
 )
@@ -323,3 +324,16 @@ def test_reach_interval_matches_a_brute_force_loop() -> None:
     lo, hi = np.quantile(reps, [0.025, 0.975])
     assert exps.lo == pytest.approx(lo, abs=1e-9)
     assert (np.isinf(exps.hi) and hi > 5) or exps.hi == pytest.approx(hi, abs=1e-9)
+
+
+def test_iqm_ratio_against_its_definition_and_a_zero_reference() -> None:
+    """The final score's ratio to the reference's: rliable's IQM of each over the other; a
+    reference at zero gives NaN (value and bounds), not inf or a warning."""
+    rng = np.random.default_rng(3)
+    a, r = rng.uniform(0.2, 1.0, (3, 5)), rng.uniform(0.5, 1.5, (3, 5))
+    want = metrics.aggregate_iqm(a) / metrics.aggregate_iqm(r)
+    assert iqm_ratio(a, r)[0] == pytest.approx(want, rel=1e-12)
+    with np.errstate(all="raise"):
+        value, lo, hi = interval((a, np.zeros_like(r)), iqm_ratio, np.random.default_rng(0),
+                                 n_boot=20)
+    assert np.isnan(value[0]) and np.isnan(lo[0]) and np.isnan(hi[0])

@@ -412,8 +412,12 @@ def _improvement(a: FloatArray, r: FloatArray) -> FloatArray:
     return probability_of_improvement(-a, -r)  # a narrower width is an improvement
 
 
-def _iqm_ratio(a: FloatArray, r: FloatArray) -> FloatArray:
-    return np.array([iqm(a) / iqm(r)])
+def iqm_ratio(a: FloatArray, r: FloatArray) -> FloatArray:
+    """``[iqm(a) / iqm(r)]``: an agent's IQM over the reference's (the final score's ratio to
+    random's); NaN where the reference's IQM is not positive (a ratio to a zero score says
+    nothing)."""
+    ref = iqm(r)
+    return np.array([iqm(a) / ref if ref > 0 else np.nan])
 
 
 def comparison_tables(rows: Sequence[Mapping[str, Any]], agents: Sequence[str],
@@ -502,7 +506,7 @@ def comparison_tables(rows: Sequence[Mapping[str, Any]], agents: Sequence[str],
                 imp = interval((w[..., -1], ref[..., -1]), _improvement, agent_rng(seed, a, 3),
                                n_boot, level)
                 t["improvement"] = _estimate(*imp, level, n)
-                ratio = interval((w[:, :, 0, -1], ref[:, :, 0, -1]), _iqm_ratio,
+                ratio = interval((w[:, :, 0, -1], ref[:, :, 0, -1]), iqm_ratio,
                                  agent_rng(seed, a, 4), n_boot, level)
                 t["final_ratio"] = _estimate(*ratio, level, n)
                 t["param_improvement"] = {p: _estimate(*imp, level, n, j + 1)
