@@ -475,22 +475,15 @@ def _fresh_log_lik(f: BoundedParticleFilter) -> np.ndarray:
 
 def test_diffusion_horizon_moves_a_random_share_and_keeps_the_history_sums():
     """With more observations than ``diffusion_horizon`` a diffusion sweep moves
-    ceil(n h / T) particles and leaves the others as they were, and beyond
-    ``profile_horizon`` the edge search is given the share h / T; the maintained
-    log-likelihoods stay each particle's own history sum. Both off (inf) by default."""
-    _, obs, f = _run(41, 64, 6, diffusion_horizon=3, profile_horizon=3)
-    off = BoundedParticleFilter(f.prior, 32, rng=np.random.default_rng(0))
-    assert off._diffused() is None and off.horizon_share("profile_horizon") == 1.0
+    ceil(n h / T) particles and leaves the others as they were; the maintained
+    log-likelihoods stay each particle's own history sum. Off (inf) by default."""
+    _, obs, f = _run(41, 64, 6, diffusion_horizon=3)
+    assert BoundedParticleFilter(f.prior, 32, rng=np.random.default_rng(0))._diffused() is None
     for o in obs[:3]:
         f.update(o)
-    assert f._diffused() is None and f.horizon_share() == 1.0  # T = h: every particle
-    shares: list[float] = []
-    advance = f._profile.advance
-    f._profile.advance = lambda *a, **k: (shares.append(a[5]), advance(*a, **k))
+    assert f._diffused() is None  # T = h: every particle
     for o in obs[3:]:
         f.update(o)
-    assert shares == [3 / t for t in range(4, len(obs) + 1)]
-    assert f.horizon_share("profile_horizon") == 3 / len(obs)
     np.testing.assert_allclose(f.log_lik, _fresh_log_lik(f), rtol=1e-12, atol=1e-9)
     chosen = f._diffused()
     assert chosen is not None and chosen.sum() == int(np.ceil(64 * 3 / len(obs)))
@@ -498,10 +491,10 @@ def test_diffusion_horizon_moves_a_random_share_and_keeps_the_history_sums():
     f._move(np.ones(len(obs)), chosen)
     assert np.array_equal(f.coordinates[~chosen], z0[~chosen])
     np.testing.assert_allclose(f.log_lik, _fresh_log_lik(f), rtol=1e-12, atol=1e-9)
-    for key in ("diffusion_horizon", "profile_horizon"):
-        for bad in (0, -1.0, True, float("nan")):
-            with pytest.raises(ValueError, match=key):
-                BoundedParticleFilter(f.prior, 32, rng=np.random.default_rng(0), **{key: bad})
+    for bad in (0, -1.0, True, float("nan")):
+        with pytest.raises(ValueError, match="diffusion_horizon"):
+            BoundedParticleFilter(f.prior, 32, rng=np.random.default_rng(0),
+                                  diffusion_horizon=bad)
 
 
 def test_early_rejection_is_exact():

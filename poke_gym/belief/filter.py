@@ -296,16 +296,13 @@ class BoundedParticleFilter(Maintenance):
 
     def _advance_profile(self, iterations: int | None = None) -> None:
         """Move the marginal intervals' edge points on (:class:`ProfileSearch`; its own
-        generators, seeded from the filter's at construction; beyond ``profile_horizon``
-        stored observations it searches a share of the parameters,
-        :meth:`~poke_gym.belief.maintenance.Maintenance.horizon_share`)."""
+        generators, seeded from the filter's at construction)."""
         its = self._profile.iterations if iterations is None else int(iterations)
         if not self._history or its <= 0 or not self._rule.maintain:
             return
         box = self.prior.coordinate_box()
         self._profile.advance(self._profile_score, self._z, self._loglik,
-                              1e-3 * (box[:, 1] - box[:, 0]), its,
-                              self.horizon_share("profile_horizon"))
+                              1e-3 * (box[:, 1] - box[:, 0]), its)
 
     def _profile_score(self, zv: NDArray[np.float64], thr: NDArray[np.float64]
                        ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:

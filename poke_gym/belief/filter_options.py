@@ -26,12 +26,9 @@ DEFAULT_OPTIONS: dict[str, float | int | bool] = {
     "always_move": True,  # n_moves sweeps even in an update that needed no resampling
     # (False: moves only after a resampling, when the ESS fell below ess_threshold; a
     # sweep rescores the whole history, so with True a step's cost grows with it)
-    "diffusion_horizon": float("inf"),  # with more stored observations T than this h, the
+    "diffusion_horizon": float("inf"),  # with more stored observations than this, the
     # always_move sweeps move ceil(n h / T) random particles, not all n: their cost stops
     # growing with the history T (inf: all particles, always)
-    "profile_horizon": float("inf"),  # with more stored observations T than this h, an
-    # edge-search iteration searches ceil(q h / T) of its q parameters, those whose edge point
-    # left the region first (inf: all parameters, always)
     "max_stages": 60,  # tempering stages per update before flagging degeneracy
     "jitter": 1e-2,  # wrench covariance floor, relative to the force variance
     "pad_factor": 1.0,  # interval padding, in units of the rule's margin (UpdateRule.margin)
@@ -77,10 +74,9 @@ def check_options(options: dict[str, Any]) -> dict[str, Any]:
         val = out[key]
         if isinstance(val, bool) or int(val) != val or int(val) < least:
             raise ValueError(f"{key} must be an integer >= {least}, got {val!r}")
-    for key in ("diffusion_horizon", "profile_horizon"):
-        h = out[key]
-        if isinstance(h, bool) or not (float(h) > 0.0):
-            raise ValueError(f"{key} must be > 0 (inf: no limit), got {h!r}")
+    h = out["diffusion_horizon"]
+    if isinstance(h, bool) or not (float(h) > 0.0):
+        raise ValueError(f"diffusion_horizon must be > 0 (inf: no limit), got {h!r}")
     for key in ("jitter", "pad_factor", "min_unique", "min_acceptance", "min_accepted"):
         if not (np.isfinite(float(out[key])) and float(out[key]) >= 0.0):
             raise ValueError(f"{key} must be finite and >= 0")

@@ -15,8 +15,7 @@ The diffusion sweeps of an update that needed no resampling (``always_move``) mo
 particle by default, so their cost grows with the history's length T; with a finite
 ``diffusion_horizon`` h and T > h each of them moves ``ceil(n h / T)`` particles drawn at
 random (a Metropolis step for each, the others kept), about ``n h`` scored
-particle-observation pairs whatever T (:meth:`Maintenance._diffused`; the edge search's own
-``profile_horizon`` is read through :meth:`Maintenance.horizon_share`).
+particle-observation pairs whatever T.
 
 :class:`Maintenance` holds these steps for :class:`~poke_gym.belief.filter.BoundedParticleFilter`
 (which owns the state they read and replace, listed in the class docstring). A rule that keeps
@@ -180,13 +179,6 @@ class Maintenance:
             self._lp_cache = cached
         return cached[1]
 
-    def horizon_share(self, option: str = "diffusion_horizon") -> float:
-        """``min(1, h / T)`` for the horizon ``h = options[option]`` (``"diffusion_horizon"``
-        or ``"profile_horizon"``) on a history of T stored observations: the share of its
-        work a diffusion sweep or an edge search does (1 while T <= h)."""
-        h, t = float(self.options[option]), len(self._history)
-        return 1.0 if not np.isfinite(h) or t <= h else h / t
-
     def _diffused(self) -> NDArray[np.bool_] | None:
         """The particles a diffusion sweep moves: every one (None) while the history holds
         at most ``diffusion_horizon`` observations, else ``ceil(n h / T)`` of them drawn at
@@ -194,9 +186,9 @@ class Maintenance:
         pairs whatever the history's length T. Which particles move is chosen independently
         of their values, so each moved one still takes a Metropolis step that leaves the
         target invariant."""
-        if self.horizon_share() >= 1.0:
-            return None
         h, t = float(self.options["diffusion_horizon"]), len(self._history)
+        if not np.isfinite(h) or t <= h:
+            return None
         chosen = np.zeros(self._n, dtype=bool)
         chosen[self.rng.choice(self._n, int(np.ceil(self._n * h / t)), replace=False)] = True
         return chosen

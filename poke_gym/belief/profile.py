@@ -187,7 +187,7 @@ class ProfileSearch:
 
     # ------------------------------------------------------------------ search
     def advance(self, score: ScoreFn, z: Array, log_lik: Array, metric_floor: Array,
-                iterations: int | None = None, share: float = 1.0) -> None:
+                iterations: int | None = None) -> None:
         """Re-score the edge points against the current history and search on.
 
         Parameters
@@ -198,20 +198,13 @@ class ProfileSearch:
         metric_floor : (11,) smallest standard deviation of the proposal metric per
             coordinate.
         iterations : overrides :attr:`iterations` for this call.
-        share : in (0, 1], the share of the searched parameters this call searches (at
-            least ``ceil(share q)`` of the q, drawn at random, plus every parameter with an
-            edge point that left the region and restarted from a particle; 1: all). The
-            others keep their edge points, which still lie in the region, and their
-            resolutions.
         """
-        if not 0.0 < float(share) <= 1.0:
-            raise ValueError(f"ProfileSearch.advance: share must be in (0, 1], got {share!r}")
         its = self.iterations if iterations is None else int(iterations)
         best_z, best_l = self._climb(score, z, log_lik, metric_floor, self._climb_rng, its)
         for lv in self.levels:
             thr = best_l - 0.5 * chi2_quantile(lv, 1)
             self._search_level(lv, thr, score, z, log_lik, best_z, metric_floor, self._rngs[lv],
-                               its, float(share), best_l)
+                               its)
 
     def _climb(self, score: ScoreFn, z: Array, log_lik: Array, floor: Array,
                rng: np.random.Generator, its: int) -> tuple[Array, float]:
@@ -237,78 +230,27 @@ class ProfileSearch:
         return x, fx
 
     def _search_level(self, lv: float, thr: float, score: ScoreFn, z: Array, log_lik: Array,
-                      best_z: Array, floor: Array, rng: np.random.Generator, its: int,
-                      share: float = 1.0, best_l: float = 0.0) -> None:
+                      best_z: Array, floor: Array, rng: np.random.Generator, its: int) -> None:
         p, sel = N_PARAMS, np.flatnonzero(self.parameters)
         q = sel.size
         inside = log_lik >= thr
         region = z[inside] if np.count_nonzero(inside) else best_z[None]
+        a = _metric(z, log_lik, floor, inside)
         theta_r = to_physical(region)[:, sel]
         start = np.stack([region[np.argmin(theta_r, axis=0)],
                           region[np.argmax(theta_r, axis=0)]], axis=1)  # (q, 2, 11)
         e = self._edges.get(lv)
-        fresh = e is None or e.z is None
-        retreat = np.zeros((q, 2))  # how far each edge point fell back to a particle
-        slack = np.zeros((q, 2))  # each kept edge point's log-likelihood above thr
-        if fresh:
+        if e is None or e.z is None:
             e = _Edges(z=start, scale=np.full((q, 2), _START_SCALE), step=np.zeros((q, 2)))
         else:
             lz, ok = score(e.z.reshape(-1, p), np.full(2 * q, thr))
             kept = (ok & (lz >= thr)).reshape(q, 2)
-            before = _values(e.z, sel)
             e.z = np.where(kept[:, :, None], e.z, start)
             e.scale = np.where(kept, e.scale, _START_SCALE)
             if e.gain is not None:
                 e.gain = np.where(kept, e.gain, 0.0)
             # a region particle may reach further than a kept edge point
             e.z = _further(e.z, start, sel)
-            retreat = np.where(kept, 0.0, np.abs(before - _values(e.z, sel)))
-            slack = np.where(kept, np.maximum(lz.reshape(q, 2) - thr, 0.0), 0.0)
-        part = (None if fresh or its <= 0  # (new edge points: every one is searched)
-                else self._share_of(np.any(retreat > 0.0, axis=1), share, rng))
-        if part is None:
-            self._search_edges(e, sel, thr, score, z, log_lik, best_z, floor, rng, its, inside)
-        else:
-            # unsearched parameters keep their edge points; their resolutions grow by the
-            # way back to where a restarted edge was, or by the ray gap of a kept one
-            rest = np.setdiff1d(np.arange(q), part)
-            theta_best = to_physical(best_z[None])[0, sel]
-            gap = _ray_gap(_values(e.z, sel) - theta_best[:, None], slack, thr, best_l)
-            e.step = e.step.copy()
-            e.step[rest] = e.step[rest] + np.maximum(retreat[rest], gap[rest])
-            sub = _Edges(z=e.z[part], scale=e.scale[part], step=e.step[part],
-                         gain=None if e.gain is None else e.gain[part])
-            self._search_edges(sub, sel[part], thr, score, z, log_lik, best_z, floor, rng, its,
-                               inside)
-            e.z, e.scale = e.z.copy(), e.scale.copy()
-            e.z[part], e.scale[part], e.step[part] = sub.z, sub.scale, sub.step
-            if sub.gain is not None:
-                e.gain = np.zeros((q, 2)) if e.gain is None else e.gain.copy()
-                e.gain[part] = sub.gain
-            e.step = np.maximum(e.step, SHORTFALL * np.abs(_values(e.z, sel) - theta_best[:, None]))
-        self._edges[lv] = e
-
-    @staticmethod
-    def _share_of(moved: NDArray[np.bool_], share: float, rng: np.random.Generator
-                  ) -> NDArray[np.intp] | None:
-        """The parameters one call searches at ``share`` < 1: ``ceil(share q)`` of the q,
-        those whose edge point restarted (``moved``) first, the rest drawn at random; None
-        when that is every parameter (share 1)."""
-        q = moved.size
-        k = int(np.ceil(share * q))
-        if k >= q:
-            return None
-        order = np.concatenate([rng.permutation(np.flatnonzero(moved)),
-                                rng.permutation(np.flatnonzero(~moved))])
-        return np.sort(order[:k])
-
-    def _search_edges(self, e: _Edges, sel: NDArray[np.intp], thr: float, score: ScoreFn,
-                      z: Array, log_lik: Array, best_z: Array, floor: Array,
-                      rng: np.random.Generator, its: int, inside: NDArray[np.bool_]) -> None:
-        """``its`` search iterations on the edges ``e`` of the parameters ``sel`` (in place;
-        the module docstring gives the proposals and the resolution rule)."""
-        p, q = N_PARAMS, sel.size
-        a = _metric(z, log_lik, floor, inside)
         sides = np.array([-1.0, 1.0])
         # the ridge from the best point: for a Gaussian region the projection's end lies on
         # the line best + t u_j (u_j the metric's steepest direction for theta_j)
@@ -353,17 +295,7 @@ class ProfileSearch:
             e.step = np.maximum(np.where(moved, 0.0, span), _GAIN_FACTOR * e.gain)
             e.scale = np.where(moved, np.minimum(e.scale * _GROW, _MAX_SCALE), e.scale * _SHRINK)
         e.step = np.maximum(e.step, SHORTFALL * np.abs(_values(e.z, sel) - theta_best[:, None]))
-
-
-def _ray_gap(offset: Array, slack: Array, thr: float, best_l: float) -> Array:
-    """(q, 2) how far an edge point lies inside the region along the ray from the best
-    point, in its parameter: ``|offset| (sqrt(c / (c - 2 s)) - 1)``, ``offset`` (q, 2) the
-    point's ``theta_j`` minus the best point's, ``s`` (q, 2) its log-likelihood above the
-    threshold, ``c = 2 (best_l - thr)`` (for a Gaussian region, scaling the point from the
-    centre by that factor lands on the boundary)."""
-    c = 2.0 * (best_l - thr)
-    inner = np.maximum(c - 2.0 * slack, 1e-12 * max(c, 1e-300))
-    return np.abs(offset) * (np.sqrt(c / inner) - 1.0)
+        self._edges[lv] = e
 
 
 _FD_STEP = 0.05
