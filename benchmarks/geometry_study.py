@@ -216,8 +216,7 @@ def view_planes(planes: PlaneSet, view: DepthImage, fov_deg: float, pad_pixels: 
         wholly in view) or with fewer than 3 pixels bounds nothing and is skipped.
     """
     mask = view.mask
-    if mask.sum() < 3 or mask[0].any() or mask[-1].any() or mask[:, 0].any() \
-            or mask[:, -1].any():
+    if mask.sum() < 3 or view.truncated:
         return False
     pitch = np.deg2rad(fov_deg) / mask.shape[0]
     normals, offsets = view_silhouette_halfspaces(view.origin, view.directions[mask],

@@ -18,6 +18,7 @@ from poke_gym.envs.experiment import (
     make_prior,
     pose_error,
     result_observations,
+    take_view,
 )
 from poke_gym.envs.summary import OBS_SIZE, Outcome, axis_offsets, belief_vector
 from poke_gym.geometry import GeometryBounds, GeometrySummary
@@ -60,6 +61,44 @@ def test_enclosing_polygon_contains_dilated_points():
         area = ConvexHull(poly).volume if len(pts) else 0.0
         box = np.prod(np.ptp(pts, axis=0) + 2 * pad)
         assert area <= box * 1.0 + 1e-12 + 2 * pad * pad
+
+
+# a composite 21 cm tall whose 40-degree overhead view at rest is truncated
+_WIDE = """<body>
+  <geom type="box" size="0.06 0.066 0.072" pos="0.045 0.034 -0.138" density="60"/>
+  <geom type="box" size="0.044 0.05 0.033" pos="0.014 -0.013 -0.033" density="60"/>
+  <site name="marker" pos="0 0 0"/>
+</body>"""
+
+
+def test_a_truncated_view_bounds_nothing_but_the_table_and_a_wider_one_is_taken():
+    """A silhouette touching the image's border is ``truncated``: the object may reach
+    beyond the frame, and its cone cuts the object (checked: the cone alone excludes true
+    points), so ``add_view`` uses the table and the seen points only and the outer bound
+    keeps every point of the object. ``take_view`` widens the field of view until the
+    silhouette is clear of the border, and that view's bound holds the object too."""
+    from poke_gym.sim.scene import object_points
+
+    world = PokeWorld(_WIDE, np.random.default_rng(2))
+    cfg = ExperimentConfig()
+    p, q = world.marker_pose()
+    pose, err = (quat_to_mat(q), p), pose_error(world.noise, cfg, 1)
+    pts = object_points(world.obj)  # marker frame
+    narrow = world.silhouette()
+    assert narrow.truncated
+    cone = GeometryBounds(workspace=cfg.workspace)
+    cone.add_silhouette(viewpoint=narrow.origin, rays=narrow.directions[narrow.mask],
+                        pad=0.0, pose=pose)
+    assert not np.all(cone.contains_outer(pts, tol=1e-6)), "the truncated cone should cut"
+    geom = GeometryBounds(workspace=cfg.workspace)
+    add_view(geom, narrow, pose, err, cfg)
+    assert np.all(geom.contains_outer(pts, tol=1e-7))
+    wide = take_view(world)
+    assert not wide.truncated and wide.mask.sum() > 0
+    geom = GeometryBounds(workspace=cfg.workspace)
+    add_view(geom, wide, pose, err, cfg)
+    assert np.all(geom.contains_outer(pts, tol=1e-7))
+    assert geom.outer_volume() < GeometryBounds(workspace=cfg.workspace).outer_volume()
 
 
 def test_view_bounds_sandwich_a_known_box():

@@ -18,6 +18,7 @@ from poke_gym.envs.experiment import (
     pose_error,
     resting_pose,
     result_observations,
+    take_view,
     update_geometry,
 )
 from poke_gym.envs.reward import belief_score
@@ -192,7 +193,7 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
         self._pose = _mean_pose(self.world, self._world_rng, _REST)
         self._tip = self.world.home  # parked there by the world's reset
         self._views = [self._pose[0].T @ np.array([0.0, 0.0, 1.0])]
-        add_view(self.geometry, self.world.silhouette(), self._pose,
+        add_view(self.geometry, take_view(self.world), self._pose,
                  pose_error(cfg.noise, glue, _REST), glue)
         self.prior = make_prior(self.geometry, cfg.mass_range, cfg.mu_range)
         options = {"profile_levels": (cfg.credal_level,), **cfg.filter_options}
@@ -239,7 +240,7 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
         self._tip = result.tip_pos[-glue.rest_samples:].mean(axis=0)
         if rest is not None and self._new_viewpoint(rest[0]):
             try:
-                add_view(self.geometry, self.world.silhouette(), rest,
+                add_view(self.geometry, take_view(self.world), rest,
                          pose_error(cfg.noise, glue, glue.rest_samples), glue)
             except ValueError:  # the view contradicts the bounds (kept as they were)
                 self._view_conflicts += 1

@@ -38,6 +38,14 @@ class DepthImage:
     points: NDArray[np.float64]
 
     @property
+    def truncated(self) -> bool:
+        """Whether the silhouette touches the image's border: the object may then reach
+        beyond the frame, and the silhouette's cone (or its highest seen point) is no bound
+        of it."""
+        m = self.mask
+        return bool(m[0].any() or m[-1].any() or m[:, 0].any() or m[:, -1].any())
+
+    @property
     def centroid(self) -> NDArray[np.float64]:
         """(2,) world x, y mean of the object hit points, m (NaN-free: raises if empty)."""
         if len(self.points) == 0:
