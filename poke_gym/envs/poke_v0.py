@@ -155,6 +155,10 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
         which the object tumbles too fast for the fit window gives no observation (it raised);
       - ``info["support"]``: the prior's support of each parameter, the denominators of
         ``info["width_ratios"]``;
+      - the overhead views widen their field of view (40, 60, 80 degrees) until the
+        silhouette is clear of the image's border, and a silhouette that touches it bounds
+        nothing but the table (its cone can cut a large object; episodes of objects whose
+        40-degree view is truncated differ);
       - ``reward`` (``"width"``, the default, or ``"log_volume"``) and ``reward_parameters``
         (a subset of the parameters, or weights) choose the width term's score;
       - initial version.
