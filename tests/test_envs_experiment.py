@@ -72,33 +72,43 @@ _WIDE = """<body>
 
 
 def test_a_truncated_view_bounds_nothing_but_the_table_and_a_wider_one_is_taken():
-    """A silhouette touching the image's border is ``truncated``: the object may reach
-    beyond the frame, and its cone cuts the object (checked: the cone alone excludes true
-    points), so ``add_view`` uses the table and the seen points only and the outer bound
-    keeps every point of the object. ``take_view`` widens the field of view until the
-    silhouette is clear of the border, and that view's bound holds the object too."""
+    """A silhouette touching the image's border is ``truncated``: the object reaches beyond
+    the frame and the silhouette's cone, padded as a view's is, cuts it (checked on a
+    20-degree view), so ``add_view`` gives the same outer bound as the table alone. The view
+    ``take_view`` returns is clear of the border, draws the world's generator exactly as one
+    ``silhouette()`` call does when the first view is clear, and its bound holds the
+    object while cutting more than the table alone."""
     from poke_gym.sim.scene import object_points
 
     world = PokeWorld(_WIDE, np.random.default_rng(2))
     cfg = ExperimentConfig()
     p, q = world.marker_pose()
     pose, err = (quat_to_mat(q), p), pose_error(world.noise, cfg, 1)
-    pts = object_points(world.obj)  # marker frame
-    narrow = world.silhouette()
-    assert narrow.truncated
+    pts = object_points(world.obj)  # marker frame, the oracle
+    narrow = world.silhouette(fov_deg=20.0)
+    assert narrow.truncated and world.silhouette().truncated
     cone = GeometryBounds(workspace=cfg.workspace)
     cone.add_silhouette(viewpoint=narrow.origin, rays=narrow.directions[narrow.mask],
-                        pad=0.0, pose=pose)
+                        pad=np.deg2rad(20.0) / 96 * cfg.pixel_pad, pose=pose)
     assert not np.all(cone.contains_outer(pts, tol=1e-6)), "the truncated cone should cut"
+    table = GeometryBounds(workspace=cfg.workspace)
+    table.add_halfspaces([[0.0, 0.0, -1.0]], [err], pose)
     geom = GeometryBounds(workspace=cfg.workspace)
     add_view(geom, narrow, pose, err, cfg)
+    assert geom.outer_volume() == pytest.approx(table.outer_volume(), rel=1e-12)
     assert np.all(geom.contains_outer(pts, tol=1e-7))
     wide = take_view(world)
     assert not wide.truncated and wide.mask.sum() > 0
     geom = GeometryBounds(workspace=cfg.workspace)
     add_view(geom, wide, pose, err, cfg)
     assert np.all(geom.contains_outer(pts, tol=1e-7))
-    assert geom.outer_volume() < GeometryBounds(workspace=cfg.workspace).outer_volume()
+    assert geom.outer_volume() < 0.5 * table.outer_volume()
+    # a clear first view: one draw, as silhouette() alone
+    box = PokeWorld(BOX, np.random.default_rng(3))
+    twin = PokeWorld(BOX, np.random.default_rng(3))
+    assert not take_view(box).truncated
+    twin.silhouette()
+    assert box.rng.bit_generator.state == twin.rng.bit_generator.state
 
 
 def test_view_bounds_sandwich_a_known_box():
