@@ -181,8 +181,8 @@ def add_view(geom: GeometryBounds, view: DepthImage, pose: Pose, err: float,
     error's angle at the camera distance), the table and a cap above the highest seen point;
     inner: the seen surface points. A truncated silhouette (``view.truncated``: it touches the
     image's border) gives the table and the seen points only: the object may reach beyond the
-    frame, so its cone and its highest seen point bound nothing (with them, a composite that
-    reached out of the frame was cut by up to 73 mm).
+    frame, so its cone and its highest seen point bound nothing (such a cone can cut a large
+    object by centimetres: CHANGELOG.md, "Geometry soundness").
 
     Parameters
     ----------
