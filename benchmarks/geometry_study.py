@@ -60,6 +60,7 @@ from poke_gym.sim import FAMILIES, BehaviourResult, DepthImage, PokeWorld, rando
 from poke_gym.sim.camera import cast, ray_directions
 from poke_gym.sim.shapes import quat_to_mat
 from poke_gym.sim.truth import body_points
+from poke_gym.sim.world import OVERHEAD_FOV_DEG
 
 TARGETS: dict[str, float] = {"violations": 0, "outer_ratio_max": 1.5, "inner_ratio_min": 0.6}
 """Design targets (issue #4) after 20 behaviours on at least 20 objects."""
@@ -104,7 +105,7 @@ class StudySettings:
     """
 
     pixels: int = 192
-    overhead_fov: float = 40.0
+    overhead_fov: float = OVERHEAD_FOV_DEG
     tip_fov: float = 45.0
     pad_pixels: float = 2.0
     free_spacing: float = 3e-3

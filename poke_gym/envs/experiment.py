@@ -31,6 +31,7 @@ from poke_gym.geometry import GeometryBounds
 from poke_gym.mechanics.wrench import validate_footprint
 from poke_gym.sim import BehaviourResult, DepthImage, PokeWorld, SensorNoise
 from poke_gym.sim.shapes import quat_to_mat, quat_to_mats, to_marker_frame
+from poke_gym.sim.world import OVERHEAD_FOV_DEG
 
 Pose = tuple[NDArray[np.float64], NDArray[np.float64]]
 
@@ -155,7 +156,7 @@ def pose_error(noise: SensorNoise, cfg: ExperimentConfig, n_samples: int) -> flo
     return cfg.sigma_margin * pos / np.sqrt(max(n_samples, 1))
 
 
-VIEW_FOVS: tuple[float, ...] = (40.0, 60.0, 80.0)
+VIEW_FOVS: tuple[float, ...] = (OVERHEAD_FOV_DEG, 60.0, 80.0)
 """Vertical fields of view, degrees, of the overhead view (:func:`take_view`): the first
 whose silhouette is clear of the image's border is used (a large or toppled object can reach
 beyond the 40-degree frame: 23% of the random composites at reset)."""

@@ -93,9 +93,14 @@ def recentre(model: mujoco.MjModel, data: mujoco.MjData, index: SceneIndex,
     return True
 
 
+OVERHEAD_FOV_DEG: float = 40.0
+"""The overhead camera's vertical field of view, degrees, unless a call asks for another (the
+env widens it when the silhouette reaches the border: ``poke_gym.envs.experiment.take_view``)."""
+
+
 def overhead_view(model: mujoco.MjModel, data: mujoco.MjData, index: SceneIndex,
                   xy: NDArray[np.float64], width: int = 96, height: int = 96,
-                  fov_deg: float = 40.0, camera_height: float = 0.5) -> DepthImage:
+                  fov_deg: float = OVERHEAD_FOV_DEG, camera_height: float = 0.5) -> DepthImage:
     """Ray-cast depth image and silhouette from a camera looking down from above ``xy``.
 
     Parameters
@@ -265,7 +270,7 @@ class PokeWorld:
         return object_truth(self.model, self.index.body)
 
     # --- sensing -------------------------------------------------------------------------
-    def silhouette(self, width: int = 96, height: int = 96, fov_deg: float = 40.0,
+    def silhouette(self, width: int = 96, height: int = 96, fov_deg: float = OVERHEAD_FOV_DEG,
                    camera_height: float = 0.5) -> DepthImage:
         """Overhead ray-cast depth image and silhouette, camera above the (noisy) marker.
 
