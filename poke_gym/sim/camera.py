@@ -41,7 +41,9 @@ class DepthImage:
     def truncated(self) -> bool:
         """Whether the silhouette touches the image's border: the object may then reach
         beyond the frame, and the silhouette's cone (or its highest seen point) is no bound
-        of it."""
+        of it. A pixel-level test: it assumes the object is one connected piece whose parts
+        crossing the border are at least a pixel wide where they cross (the built-in objects'
+        parts are 3 cm or more; a pixel is under 9 mm on the table at 80 degrees)."""
         m = self.mask
         return bool(m[0].any() or m[-1].any() or m[:, 0].any() or m[:, -1].any())
 
