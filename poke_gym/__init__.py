@@ -30,6 +30,15 @@ LEARNED_PARAMETERS: tuple[str, ...] = ("mass", "mu", "com_x", "com_y")
 targets, width reports and the planner comparison's score are stated on (docs/identifiability.md:
 com_z and the inertia terms stay near their prior or their mass-only reference)."""
 
+
+def parameter_set(text: str) -> tuple[str, ...]:
+    """A command line's set of parameters: ``"learned"`` (:data:`LEARNED_PARAMETERS`),
+    ``"all"`` (:data:`PARAMETER_NAMES`) or comma-separated names, in their order. The names
+    are not checked here: the setting they go to checks them (and names itself in the
+    error)."""
+    named = {"learned": LEARNED_PARAMETERS, "all": PARAMETER_NAMES}.get(text.strip())
+    return named if named is not None else tuple(s.strip() for s in text.split(",") if s.strip())
+
 # Importing poke_gym registers the env with gymnasium by one plain call. This loads gymnasium
 # (~3% of the maths' import time, never mujoco or torch: python -m benchmarks.bench_import,
 # tests/test_boundaries.py); mujoco and the env module are imported by ``gymnasium.make``.

@@ -32,7 +32,7 @@ import gymnasium as gym
 import numpy as np
 
 from agents.registry import AgentNotAvailable, available_agents, make_agent
-from poke_gym import LEARNED_PARAMETERS, PARAMETER_NAMES
+from poke_gym import LEARNED_PARAMETERS, PARAMETER_NAMES, parameter_set
 from training import results_io
 from training.runner import Backend, add_backend_arguments, run_episodes
 from training.runner import EpisodeFailed as EpisodeFailed  # raised by evaluate()
@@ -440,8 +440,7 @@ def config_from_args(argv: Sequence[str] | None = None) -> EvalConfig:
     agents = available_agents() if a.agents == "all" else [
         s.strip() for s in a.agents.split(",") if s.strip()]
     backend = Backend.from_args(a)
-    score = {"learned": LEARNED_PARAMETERS, "all": PARAMETER_NAMES}.get(a.score) or tuple(
-        s.strip() for s in a.score.split(",") if s.strip())
+    score = parameter_set(a.score)
     return EvalConfig(tuple(agents), tuple(objects), int(val["episodes"]),
                       int(val["experiments"]), a.seed, a.out, backend.workers,
                       int(val["n_particles"]), a.env_factory, a.n_boot, not a.no_progress,

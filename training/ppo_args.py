@@ -45,8 +45,9 @@ class Args:
     object_family: str | None = None
     """Object family of the training objects (box, cylinder, prism, composite); None = any."""
     reward_parameters: str | None = None
-    """The env's ``reward_parameters``: comma-separated parameter names, ``learned``
-    (``poke_gym.LEARNED_PARAMETERS``, the comparison's default score) or None (all eleven)."""
+    """The env's ``reward_parameters``: ``learned`` (``poke_gym.LEARNED_PARAMETERS``, the
+    comparison's default score), ``all`` or comma-separated names
+    (``poke_gym.parameter_set``); None = the env's default (all eleven)."""
     geometry_weight: float | None = None
     """The env's ``geometry_weight`` (0: the reward is the parameters' width term alone);
     None = the env's default."""
@@ -179,11 +180,13 @@ def validate(args: Args) -> None:
         v = float(getattr(args, name))
         if not (np.isfinite(v) and v > 0):
             raise ValueError(f"train_ppo: {name} must be finite and > 0, got {v!r}")
-    gw = args.geometry_weight
-    if gw is not None and not (np.isfinite(gw) and gw >= 0):
-        raise ValueError(f"train_ppo: geometry_weight must be finite and >= 0, got "
-                         f"{args.geometry_weight!r}")
-    reward_parameters(args.reward_parameters)
+    reward = reward_settings(args)
+    if reward:  # the env's own checks (they name the setting)
+        from poke_gym.envs.config import EnvConfig
+        try:
+            EnvConfig(**reward)
+        except ValueError as exc:
+            raise ValueError(f"train_ppo: {exc}") from None
     if not (np.isfinite(args.ent_coef) and args.ent_coef >= 0):
         raise ValueError(f"train_ppo: ent_coef must be finite and >= 0, got {args.ent_coef!r}")
     if args.resume and args.run_name is None:
@@ -194,21 +197,17 @@ def validate(args: Args) -> None:
     layers(args.net_arch)
 
 
-def reward_parameters(text: str | None) -> tuple[str, ...] | None:
-    """``"learned"`` -> ``poke_gym.LEARNED_PARAMETERS``, ``"mass,mu"`` -> ``("mass", "mu")``,
-    None -> None; ValueError naming an unknown parameter."""
-    from poke_gym import LEARNED_PARAMETERS, PARAMETER_NAMES
+def reward_settings(args: Args) -> dict[str, Any]:
+    """The env keywords of the reward that ``args`` sets: ``reward_parameters`` (a
+    :func:`poke_gym.parameter_set`) and ``geometry_weight``, each only when given."""
+    from poke_gym import parameter_set
 
-    if text is None:
-        return None
-    if text.strip() == "learned":
-        return tuple(LEARNED_PARAMETERS)
-    names = tuple(s.strip() for s in text.split(",") if s.strip())
-    bad = [n for n in names if n not in PARAMETER_NAMES]
-    if not names or bad:
-        raise ValueError(f"train_ppo: reward_parameters must be 'learned' or names from "
-                         f"{PARAMETER_NAMES}, got {text!r}")
-    return names
+    out: dict[str, Any] = {}
+    if args.reward_parameters is not None:
+        out["reward_parameters"] = parameter_set(args.reward_parameters)
+    if args.geometry_weight is not None:
+        out["geometry_weight"] = float(args.geometry_weight)
+    return out
 
 
 def layers(net_arch: str) -> list[int]:

@@ -40,7 +40,7 @@ from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecEnv
 
 from training import ppo_callbacks as cb
-from training.ppo_args import Args, layers, parse_args, reward_parameters, run_name, validate
+from training.ppo_args import Args, layers, parse_args, reward_settings, run_name, validate
 from training.results_io import write_json
 from training.runner import single_threaded_children
 
@@ -54,11 +54,7 @@ def env_kwargs(args: Args) -> dict[str, Any]:
     kw: dict[str, Any] = {"n_particles": args.n_particles, "budget": args.budget}
     if args.object_family is not None:
         kw["object_family"] = args.object_family
-    names = reward_parameters(args.reward_parameters)
-    if names is not None:
-        kw["reward_parameters"] = names
-    if args.geometry_weight is not None:
-        kw["geometry_weight"] = float(args.geometry_weight)
+    kw.update(reward_settings(args))
     return kw
 
 
