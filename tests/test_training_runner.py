@@ -132,7 +132,8 @@ def _interrupt_cli(out: pathlib.Path, backend: str, after: int) -> str:
            "--workers", "2"]
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(TESTS), str(ROOT)]),
            STEP_SECONDS_VAR: "1.0"}
-    # a job started in the background of a shell inherits SIGINT ignored; the run must not
+    # a job started in the background of a shell inherits SIGINT ignored: the child restores
+    # the default handler, so the interrupt below reaches the run
     proc = subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.PIPE,
                             preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
                             stderr=subprocess.PIPE, text=True)

@@ -199,15 +199,16 @@ def add_view(geom: GeometryBounds, view: DepthImage, pose: Pose, err: float,
     """
     if len(view.points) < 3:
         return False
-    h = view.directions.shape[0]
-    dist = float(np.min(np.linalg.norm(view.points - view.origin, axis=1)))
-    fov = float(np.arccos(np.clip(view.directions[0, 0] @ view.directions[-1, 0], -1, 1)))
-    pad = cfg.pixel_pad * fov / max(h - 1, 1) + err / max(dist, 1e-3)
-    if not view.truncated:
-        rays = view.directions[view.mask]
-        geom.add_silhouette(viewpoint=view.origin, rays=rays, pad=pad, pose=pose)
+    bounded = not view.truncated  # (the cone and the cap; the table holds either way)
+    if bounded:
+        h = view.directions.shape[0]
+        dist = float(np.min(np.linalg.norm(view.points - view.origin, axis=1)))
+        fov = float(np.arccos(np.clip(view.directions[0, 0] @ view.directions[-1, 0], -1, 1)))
+        pad = cfg.pixel_pad * fov / max(h - 1, 1) + err / max(dist, 1e-3)
+        geom.add_silhouette(viewpoint=view.origin, rays=view.directions[view.mask], pad=pad,
+                            pose=pose)
     geom.add_halfspaces([[0.0, 0.0, -1.0]], [err], pose)
-    if not view.truncated:
+    if bounded:
         geom.add_halfspaces([[0.0, 0.0, 1.0]], [view.top + cfg.top_pad + err], pose)
     geom.add_surface_points(np.vstack([view.points, pose[1][None]]), pose=pose)
     return True
