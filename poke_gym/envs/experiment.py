@@ -159,7 +159,7 @@ def pose_error(noise: SensorNoise, cfg: ExperimentConfig, n_samples: int) -> flo
 VIEW_FOVS: tuple[float, ...] = (OVERHEAD_FOV_DEG, 60.0, 80.0)
 """Vertical fields of view, degrees, of the overhead view (:func:`take_view`): the first
 whose silhouette is clear of the image's border is used (a large or toppled object can reach
-beyond the 40-degree frame: 23% of the random composites at reset)."""
+beyond the 40-degree frame: 24% of the random composites at reset)."""
 
 
 def take_view(world: PokeWorld) -> DepthImage:
