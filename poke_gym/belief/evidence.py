@@ -66,9 +66,10 @@ class Evidence:
     normal_force : (n,) the normal force N (N) at that nearest point.
     log_norm : (n,) ``-0.5 * log det(2 pi S)``, the Gaussian normaliser of the noise
         covariance ``S`` (``cov`` without the observation's model error).
-    log_lik_max : (n,) profile log-likelihood ``log_norm - d2_min / 2``.
+    log_lik_max : (n,) profile log-likelihood ``log_norm - min(d2_min, d2_cap) / 2``.
     motion : the observation's motion case (``Observation.motion``).
     index : position of the observation in the filter's history (0 = first).
+    d2_cap : the observation's ``Observation.d2_cap`` (inf: no cap).
     """
 
     wrench: NDArray[np.float64]
@@ -80,6 +81,7 @@ class Evidence:
     log_lik_max: NDArray[np.float64]
     motion: str
     index: int
+    d2_cap: float = float("inf")
 
     @property
     def n(self) -> int:
@@ -125,12 +127,13 @@ def compute_evidence(
     verts = _vertices(gen.features, g.com, mus)
     fused = _fused_cone_d2(gen.features, g.com, mus, g.wrench, g.cov)
     d2, normal = _cone_d2(verts, g.wrench, g.cov) if fused is None else fused[:2]
-    loglik = g.log_norm - 0.5 * d2
+    loglik = g.log_norm - 0.5 * np.minimum(d2, obs.d2_cap)  # (Observation.d2_cap)
     if not (np.all(np.isfinite(loglik)) and np.all(np.isfinite(verts))):
         raise ValueError("compute_evidence: non-finite likelihood (check the observation)")
     return Evidence(
         wrench=g.wrench, cov=g.cov, vertices=verts, d2_min=d2, normal_force=normal,
         log_norm=g.log_norm, log_lik_max=loglik, motion=obs.motion, index=int(index),
+        d2_cap=obs.d2_cap,
     )
 
 
@@ -164,7 +167,7 @@ def profile_log_lik(
 
     Returns
     -------
-    log_lik_max : (n,) profile log-likelihood.
+    log_lik_max : (n,) profile log-likelihood (``log_norm - min(d2_min, obs.d2_cap) / 2``).
     d2_min : (n,) squared Mahalanobis distance to the cone (dimensionless).
 
     Raises
@@ -226,7 +229,7 @@ def profile_log_lik_warm(
         active = np.full((z.shape[0], 6), -1, dtype=np.int16)
     else:
         d2, _, active = fused
-    loglik = g.log_norm - 0.5 * d2
+    loglik = g.log_norm - 0.5 * np.minimum(d2, obs.d2_cap)  # (Observation.d2_cap)
     if not np.all(np.isfinite(loglik)):
         raise ValueError("compute_evidence: non-finite likelihood (check the observation)")
     return loglik, d2, active

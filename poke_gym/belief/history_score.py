@@ -134,6 +134,7 @@ def score_history(
     mus = np.exp(zv[:, 4])
     sizes = np.diff(stack.offsets)
     caps = 3 * sizes + 20 if _dist._MAX_MAJOR is None else np.full_like(sizes, _dist._MAX_MAJOR)
+    dcap = np.array([o.d2_cap for o in history], dtype=np.float64)
     tol = np.array([active_set.RTOL, active_set.ATOL, active_set.LOOSE_RTOL,
                     active_set.LOOSE_ATOL])
     rows, d2 = np.empty(k, dtype=np.int64), np.empty(k)
@@ -144,7 +145,7 @@ def score_history(
     j = 0
     while True:
         j, code, nr = cone_history(
-            stack.features, stack.offsets, caps, com, mus, wrench, cov, log_norm, order, j,
+            stack.features, stack.offsets, caps, dcap, com, mus, wrench, cov, log_norm, order, j,
             per, bound, alive, thr, w, sets, tol, float(_dist._MAX_WHITENED),
             _dist._SYMMETRY_RTOL, _dist._SINGULAR_RTOL, _MAX_WARM_INDEX, rows, d2, ok, act)
         if code == DONE:
@@ -154,7 +155,7 @@ def score_history(
         if code == UNCERTIFIED:
             done = _finish_uncertified(generators[t], com[t, r], mus[r], wrench[t, r],
                                        cov[t, r], log_norm[t, r], d2[:nr].copy(),
-                                       ok[:nr].copy(), act[:nr].copy())
+                                       ok[:nr].copy(), act[:nr].copy(), dcap[t])
         if done is None:  # the general path, as profile_log_lik_warm takes it
             g = Gaussian(wrench=wrench[t, r], cov=cov[t, r], com=com[t, r],
                          log_norm=log_norm[t, r])
@@ -164,7 +165,7 @@ def score_history(
         loglik, dist, final = done
         sets[r, t] = final
         per[r, t] = loglik
-        bound[r] -= 0.5 * w[t] * dist
+        bound[r] -= 0.5 * w[t] * np.minimum(dist, dcap[t])  # what per[r, t] counts
         alive[r] = bound[r] > thr[r]
         j += 1
 
@@ -173,11 +174,13 @@ def _finish_uncertified(
     gen: HullGenerators, com: NDArray[np.float64], mus: NDArray[np.float64],
     point: NDArray[np.float64], cov: NDArray[np.float64], log_norm: NDArray[np.float64],
     d2: NDArray[np.float64], ok: NDArray[np.bool_], act: NDArray[np.int16],
+    d2_cap: float = float("inf"),
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.int16]] | None:
     """One observation's rows after the compiled solves: the cases the kernel did not
     certify by the general path (``cone_mahalanobis``), as ``evidence._fused_cone_d2`` does;
     None if that path gives up on them (the whole observation is then redone the general
-    way). Returns ``(loglik, d2, active sets)``."""
+    way). Returns ``(loglik, d2, active sets)``, the log-likelihood counting
+    ``min(d2, d2_cap)`` (``Observation.d2_cap``)."""
     bad = np.flatnonzero(~ok)
     verts = wrenches_from_generators(gen.features, com[bad], mus[bad])
     try:
@@ -186,7 +189,7 @@ def _finish_uncertified(
         return None
     d2[bad] = d2_bad
     d2 = np.maximum(d2, 0.0)
-    loglik = log_norm - 0.5 * d2
+    loglik = log_norm - 0.5 * np.minimum(d2, d2_cap)
     if not np.all(np.isfinite(loglik)):
         raise ValueError("compute_evidence: non-finite likelihood (check the observation)")
     return loglik, d2, act

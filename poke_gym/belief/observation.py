@@ -80,6 +80,11 @@ class Observation:
     friction_tolerance : rad, the least widening of the sliding friction directions (default
         0): model error of the direction itself, e.g. the motion's direction varying within
         the fit window the force is averaged over.
+    d2_cap : the most this observation's squared distance counts in the likelihood (default
+        inf: no cap). The profile log-likelihood is ``log_norm - min(d2, d2_cap) / 2``: the
+        likelihood of an outlier model (an instant the contact model cannot explain, with a
+        density floor ``exp(-d2_cap / 2)`` of the Gaussian's peak), so one misfit instant
+        costs any particle at most ``d2_cap / 2`` and cannot alone exclude the truth.
     kinematics_model_cov : (6, 6) model-error covariance of (acceleration, alpha) (default 0).
         Model errors (a conservative floor for a biased estimate, friction that varies between
         pushes) are not random noise of known size: the likelihood profiles them out as a
@@ -109,6 +114,7 @@ class Observation:
     kinematics_model_cov: NDArray[np.float64] = field(default_factory=lambda: np.zeros((6, 6)))
     twist_sigmas: float = 5.0
     friction_tolerance: float = 0.0
+    d2_cap: float = float("inf")
 
     def __eq__(self, other: object) -> bool:
         """Equal when every field is equal (arrays element-wise, bit for bit)."""
@@ -151,7 +157,11 @@ class Observation:
         if not 0.0 <= float(self.friction_tolerance) < 0.5 * np.pi:
             raise ValueError(f"Observation.friction_tolerance: must be in [0, pi/2) rad, got "
                              f"{self.friction_tolerance!r}")
+        if not float(self.d2_cap) > 0.0:  # (inf allowed; NaN and <= 0 refused)
+            raise ValueError(f"Observation.d2_cap: must be > 0 (inf: no cap), got "
+                             f"{self.d2_cap!r}")
         put(self, "twist_sigmas", float(self.twist_sigmas))
+        put(self, "d2_cap", float(self.d2_cap))
         put(self, "friction_tolerance", float(self.friction_tolerance))
 
 

@@ -72,6 +72,7 @@ def save_filter(filt: BoundedParticleFilter, path: str | PathLike[str]) -> None:
         "times": [float(o.time).hex() for o in filt._history],
         "widening": [[float(o.twist_sigmas).hex(), float(o.friction_tolerance).hex()]
                      for o in filt._history],
+        "d2_caps": [float(o.d2_cap).hex() for o in filt._history],
     }
     arrays["meta"] = np.array(json.dumps(meta))
     for key, val in filt._rule.state_dict().items():
@@ -117,6 +118,7 @@ def load_filter(cls: type[BoundedParticleFilter], path: str | PathLike[str],
     rng.bit_generator.state = state
     z, n_hist = arrays["z"], int(meta["n_history"])
     _check_loaded(z, arrays["logw"], arrays["per_obs"], n_hist)
+    caps = meta.get("d2_caps", [float("inf").hex()] * n_hist)  # (files saved before the cap)
     f = cls.__new__(cls)
     f.prior, f.rng = prior, rng
     f.rule_name, f.rule_options = meta["rule"], meta["rule_options"]
@@ -134,7 +136,8 @@ def load_filter(cls: type[BoundedParticleFilter], path: str | PathLike[str],
     f._history = [Observation(**{name: arrays[f"obs{t}__{name}"] for name in ARRAY_FIELDS},
                               motion=meta["motions"][t], time=float.fromhex(meta["times"][t]),
                               twist_sigmas=float.fromhex(meta["widening"][t][0]),
-                              friction_tolerance=float.fromhex(meta["widening"][t][1]))
+                              friction_tolerance=float.fromhex(meta["widening"][t][1]),
+                              d2_cap=float.fromhex(caps[t]))
                   for t in range(n_hist)]
     res = int(f.options["hull_resolution"])
     f._gens = [hull_generators(o, resolution=res) for o in f._history]

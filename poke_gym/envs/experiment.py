@@ -53,6 +53,9 @@ class ExperimentConfig:
         friction directions are widened for (``Observation.twist_sigmas``).
     friction_tolerance : 0.0 rad (off); least widening of the sliding friction directions at
         moving instants (``Observation.friction_tolerance``).
+    d2_cap : inf (off); the most one instant's squared distance counts in the likelihood
+        (``Observation.d2_cap``: an outlier model, so one instant the contact model cannot
+        explain costs a particle at most ``d2_cap / 2``).
     sigma_margin : 4.0; sd of the pose error each marker-frame constraint is padded by.
     extent : 0.3 m; lever arm that turns the tracker's rotation noise into a displacement.
     pixel_pad : 1.5; pixels the silhouette's cone is padded by (plus the pose error's angle).
@@ -90,6 +93,7 @@ class ExperimentConfig:
     force_floor: float = 0.1
     twist_sigmas: float = 5.0
     friction_tolerance: float = 0.0
+    d2_cap: float = float("inf")
     sigma_margin: float = 4.0
     extent: float = 0.3
     pixel_pad: float = 1.5
@@ -116,6 +120,9 @@ class ExperimentConfig:
         if not (np.isfinite(self.rock_max) and self.rock_max > 0):
             raise ValueError(f"ExperimentConfig.rock_max must be finite and > 0, got "
                              f"{self.rock_max}")
+        if not float(self.d2_cap) > 0.0:
+            raise ValueError(f"ExperimentConfig.d2_cap must be > 0 (inf: no cap), got "
+                             f"{self.d2_cap}")
         for key in ("guard", "transition_guard"):
             val = getattr(self, key)
             if int(val) != val or val < 0:
@@ -417,7 +424,7 @@ def model_error_split(obs: Observation, cfg: ExperimentConfig) -> Observation:
     of selected stationary instants reach 0.2 m/s^2 in the simulator) is model error on the
     linear acceleration. ``I alpha`` at rest (<= 0.7 rad/s^2 measured, ~0.005 N m) is left to
     the jitter floor. Moving instants: the whole kinematics covariance plus ``accel_floor``
-    and ``alpha_floor``.
+    and ``alpha_floor``. Every instant gets the cap ``d2_cap``.
     """
     cov = obs.kinematics_cov
     force_model = np.eye(3) * cfg.force_floor ** 2
@@ -427,12 +434,12 @@ def model_error_split(obs: Observation, cfg: ExperimentConfig) -> Observation:
         zero = np.zeros(3)
         return replace(obs, velocity=zero, omega=zero, acceleration=zero, alpha=zero,
                        kinematics_cov=np.zeros((6, 6)), force_model_cov=force_model,
-                       kinematics_model_cov=kin_model)
+                       kinematics_model_cov=kin_model, d2_cap=cfg.d2_cap)
     kin_model = cov + np.diag([cfg.accel_floor ** 2] * 3 + [cfg.alpha_floor ** 2] * 3)
     kin_model = 0.5 * (kin_model + kin_model.T)
     return replace(obs, kinematics_cov=np.zeros((6, 6)), force_model_cov=force_model,
                    kinematics_model_cov=kin_model, twist_sigmas=cfg.twist_sigmas,
-                   friction_tolerance=cfg.friction_tolerance)
+                   friction_tolerance=cfg.friction_tolerance, d2_cap=cfg.d2_cap)
 
 
 def update_geometry(geom: GeometryBounds, result: BehaviourResult, noise: SensorNoise,

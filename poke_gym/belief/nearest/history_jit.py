@@ -47,18 +47,20 @@ def _inputs_finite(rows, nr, com, mus, point) -> bool:
 
 
 @njit(cache=True, error_model="numpy")
-def cone_history(pt, offs, caps, com, mus, point, cov, log_norm, order, j0, per, bound,
-                 alive, thr, w, sets, tol, limit, sym_rtol, sing_rtol, max_warm, rows, d2,
+def cone_history(pt, offs, caps, dcap, com, mus, point, cov, log_norm, order, j0, per,
+                 bound, alive, thr, w, sets, tol, limit, sym_rtol, sing_rtol, max_warm, rows, d2,
                  ok, act):
     """Score the alive proposals against observations ``order[j0:]``, in that order.
 
     pt (5, M) holds every observation's generator features transposed, observation t's in
-    columns ``offs[t]:offs[t + 1]``, with its iteration cap ``caps[t]``; com (T, k, 3),
+    columns ``offs[t]:offs[t + 1]``, with its iteration cap ``caps[t]`` and its distance cap
+    ``dcap[t]`` (``Observation.d2_cap``: d2 counts as ``min(d2, dcap[t])``); com (T, k, 3),
     point (T, k, 6) (the implied wrenches), cov (T, k, 6, 6) and log_norm (T, k) are the
     proposals' Gaussian parts per observation, mus (k,) their frictions. per (k, T), bound
     (k,), alive (k,) and sets (k, T, 6) are updated in place: for each observation t the
-    alive rows get ``per[i, t] = log_norm[t, i] - d2 / 2`` and ``sets[i, t]`` their final
-    active sets, then ``bound[i] -= (w[t] / 2) d2`` and ``alive[i] = bound[i] > thr[i]``.
+    alive rows get ``per[i, t] = log_norm[t, i] - min(d2, dcap[t]) / 2`` and ``sets[i, t]``
+    their final active sets, then ``bound[i] -= (w[t] / 2) min(d2, dcap[t])`` and
+    ``alive[i] = bound[i] > thr[i]``.
     tol = (rtol, atol, loose rtol, loose atol) of the solver, limit the overflow bound,
     sym_rtol and sing_rtol the whitener's, max_warm the largest index a warm set holds.
 
@@ -111,10 +113,12 @@ def cone_history(pt, offs, caps, com, mus, point, cov, log_norm, order, j0, per,
                 d2[r] = 0.0
             if not np.isfinite(log_norm[t, rows[r]] - 0.5 * d2[r]):
                 return j, GENERAL, nr
+        cap = dcap[t]
         for r in range(nr):
             i = rows[r]
-            per[i, t] = log_norm[t, i] - 0.5 * d2[r]
+            dc = d2[r] if d2[r] < cap else cap  # (np.minimum: d2 is not NaN here)
+            per[i, t] = log_norm[t, i] - 0.5 * dc
             sets[i, t] = act[r]
-            bound[i] -= half * d2[r]
+            bound[i] -= half * dc
             alive[i] = bound[i] > thr[i]
     return nobs, DONE, 0

@@ -128,8 +128,9 @@ def _cell_log_likelihoods(evidence: Evidence, a: float, b: float, n_hat: float, 
         d2_far = np.einsum("nmi,nim->nm", diff, sol).max(axis=1)
         d2_near = np.zeros_like(d2_far)
     hi_p, lo_p = _log_density_range(a, b, n_hat, s_n) if density else (0.0, 0.0)
-    lmax = evidence.log_norm - 0.5 * np.asarray(d2_near, dtype=np.float64) + hi_p
-    lmin = evidence.log_norm - 0.5 * np.asarray(d2_far, dtype=np.float64) + lo_p
+    cap = evidence.d2_cap  # (Observation.d2_cap: min is monotone, so the bounds stay bounds)
+    lmax = evidence.log_norm - 0.5 * np.minimum(np.asarray(d2_near, dtype=np.float64), cap) + hi_p
+    lmin = evidence.log_norm - 0.5 * np.minimum(np.asarray(d2_far, dtype=np.float64), cap) + lo_p
     if not (np.all(np.isfinite(lmax)) and np.all(np.isfinite(lmin))):
         raise ValueError("interval rule: non-finite likelihood bound (check the evidence)")
     return np.minimum(lmin, lmax), lmax
