@@ -84,7 +84,10 @@ class Observation:
         inf: no cap). The profile log-likelihood is ``log_norm - min(d2, d2_cap) / 2``: the
         likelihood of an outlier model (an instant the contact model cannot explain, with a
         density floor ``exp(-d2_cap / 2)`` of the Gaussian's peak), so one misfit instant
-        costs any particle at most ``d2_cap / 2`` and cannot alone exclude the truth.
+        costs any particle at most ``d2_cap / 2`` (below ``chi2_1(L)`` it cannot alone exclude
+        the truth at level ``L``). The floor is relative to each particle's own normaliser:
+        where the noise depends on the particle (a non-zero ``kinematics_cov`` maps through
+        the mass), capped misfits leave the normaliser to rank the particles.
     kinematics_model_cov : (6, 6) model-error covariance of (acceleration, alpha) (default 0).
         Model errors (a conservative floor for a biased estimate, friction that varies between
         pushes) are not random noise of known size: the likelihood profiles them out as a

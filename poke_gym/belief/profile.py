@@ -288,7 +288,11 @@ class ProfileSearch:
             moved = g > 0
             newz = np.take_along_axis(prop, k[:, :, None, None], axis=2)[:, :, 0, :]
             e.z = np.where(moved[:, :, None], newz, e.z)
-            span = np.max(np.abs(val - cur[:, :, None]), axis=2)
+            # the span of the proposals with a value (a far one can overflow to_physical: it
+            # tells nothing of the gap left); none with a value: the last resolution stands
+            dist = np.where(np.isfinite(val), np.abs(val - cur[:, :, None]), -np.inf)
+            span = np.max(dist, axis=2)
+            span = np.where(np.isfinite(span), span, e.step)
             gain = np.where(moved, g, 0.0)
             e.gain = gain if e.gain is None else 0.5 * (e.gain + gain)
             # still moving: the gap left is of the order of a few recent gains
