@@ -80,7 +80,8 @@ def test_the_cap_travels_from_the_experiment_config_and_is_checked():
     _, obs, _ = _run(62, 16, 2)
     for o in obs:
         assert model_error_split(o, ExperimentConfig(d2_cap=6.0)).d2_cap == 6.0
-        assert model_error_split(o, ExperimentConfig()).d2_cap == float("inf")
+        assert model_error_split(o, ExperimentConfig()).d2_cap == ExperimentConfig().d2_cap
+        assert model_error_split(o, ExperimentConfig(d2_cap=np.inf)).d2_cap == np.inf
     for bad in (0.0, -1.0, float("nan")):
         with pytest.raises(ValueError, match="d2_cap"):
             ExperimentConfig(d2_cap=bad)

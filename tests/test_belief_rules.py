@@ -15,7 +15,7 @@ import pytest
 
 import poke_gym  # noqa: F401  (registers UnknownObjectPoke-v0)
 from agents.heuristic import HeuristicAgent
-from agents.prediction import PredictionConfig, predict_ratios
+from agents.prediction import PredictionConfig, predict_ratios, scored_particles
 from agents.preview import predict_observations
 from poke_gym import PARAMETER_NAMES
 from poke_gym.belief.evidence import compute_evidence
@@ -130,7 +130,8 @@ def test_the_env_runs_a_registered_rule_named_in_filter_options():
 
 def test_the_planners_predict_with_the_envs_rule():
     """The planners' what-if uses the env's rule: the current ratios are the toy rule's, and a
-    predicted behaviour's ratios are the toy rule's set after the what-if's log-likelihoods."""
+    predicted behaviour's ratios are the toy rule's set after the what-if's log-likelihoods
+    (the particles within the rule's scoring room scored, the others given the least gain)."""
     env = _env({"rule": "test_fixed_drop", "rule_options": {"drop": 2.0}})
     env.step(3)
     u = env.unwrapped
@@ -142,9 +143,11 @@ def test_the_planners_predict_with_the_envs_rule():
     pred = predict_observations(u, u.filter.particles[table.representatives], [0, 4, 19, 22, 36],
                                 SCREEN)
     checked = 0
+    scored = scored_particles(u.filter, SCREEN.level, SCREEN.max_particles)  # as the table's
+    assert scored.size < u.filter.particles.shape[0]  # some particles lie beyond the room
     for (b, j), obs in pred.observations.items():
         if obs:
-            after = u.filter.what_if(obs)
+            after = u.filter.what_if(obs, scored=scored, placement_weights=False)
             iv = brute_intervals(u.filter.particles, after.log_lik, sup, 2.0)
             np.testing.assert_array_equal(table.ratios[b, j], (iv[:, 1] - iv[:, 0]) / width)
             checked += 1

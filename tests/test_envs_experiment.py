@@ -154,7 +154,8 @@ def test_footprints_contain_the_true_bottom_and_observations_are_finite():
         cross = edges[None, :, 0] * rel[..., 1] - edges[None, :, 1] * rel[..., 0]
         assert np.all(cross >= -1e-9), "a true contact corner lies outside the footprint"
         assert np.all(np.isfinite(o.kinematics_model_cov))
-        assert np.all(np.diag(o.force_cov + o.force_model_cov) > 0.05**2)  # with the floor
+        assert np.all(np.diag(o.force_model_cov) == cfg.force_floor ** 2)  # the floor
+        assert np.all(np.diag(o.force_cov) > 0) and o.d2_cap == cfg.d2_cap
 
 
 def test_belief_vector_layout_and_nan_guard():
