@@ -394,8 +394,8 @@ def write_outputs(rows: Sequence[Mapping[str, Any]], cfg: EvalConfig) -> None:
 
 
 # --- command line ---------------------------------------------------------------------------------
-QUICK = {"objects": "4", "episodes": 2, "experiments": 5, "n_particles": 64}
-DEFAULTS = {"objects": "8", "episodes": 5, "experiments": 20, "n_particles": 256}
+QUICK = {"objects": "4", "episodes": 2, "experiments": 5, "n_particles": 64, "seed": 10_000}
+DEFAULTS = {"objects": "8", "episodes": 5, "experiments": 20, "n_particles": 256, "seed": 0}
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -409,7 +409,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--objects", help="a count N (the first N built-in objects box-0, "
                    "cylinder-0, prism-0, composite-0, box-1, ...) or comma-separated names "
                    "(built-in, or the example user objects of poke_gym.sim.EXAMPLE_OBJECTS)")
-    p.add_argument("--seed", type=int, default=0, help="root seed of the episodes")
+    p.add_argument("--seed", type=int, help="root seed of the episodes (default 0; quick "
+                   "10,000, the report block: no constant was chosen on it)")
     p.add_argument("--out", required=True, type=pathlib.Path, help="output directory")
     add_backend_arguments(p)
     p.add_argument("--quick", action="store_true",
@@ -442,7 +443,7 @@ def config_from_args(argv: Sequence[str] | None = None) -> EvalConfig:
     backend = Backend.from_args(a)
     score = parameter_set(a.score)
     return EvalConfig(tuple(agents), tuple(objects), int(val["episodes"]),
-                      int(val["experiments"]), a.seed, a.out, backend.workers,
+                      int(val["experiments"]), int(val["seed"]), a.out, backend.workers,
                       int(val["n_particles"]), a.env_factory, a.n_boot, not a.no_progress,
                       not a.no_plots, backend.kind, backend.address, tuple(score))
 
