@@ -45,21 +45,17 @@ class ExperimentConfig:
     estimation : the estimation chain, run on the block-averaged streams (default: +-10
         sample quadratic fits, body-frame rotation noise, 3 instants, ``matched_force``).
     block : 5; simulation samples averaged into one (5 x 2 ms: a 100 Hz stream).
-    accel_floor, alpha_floor, force_floor : 0.025 m/s^2, 0.25 rad/s^2, 0.025 N; model-error
-        sd of the linear acceleration, the angular acceleration (moving instants only) and the
-        tip force (:func:`model_error_split`: they widen each particle's distance, not its
+    accel_floor, alpha_floor, force_floor : 0.1 m/s^2, 1.0 rad/s^2, 0.1 N; model-error sd of
+        the linear acceleration, the angular acceleration (moving instants only) and the tip
+        force (:func:`model_error_split`: they widen each particle's distance, not its
         normaliser).
     twist_sigmas : 5.0; radius, in sd of the twist fit, of the twist error the hull's
         friction directions are widened for (``Observation.twist_sigmas``).
-    friction_tolerance : 0.1 rad; least widening of the sliding friction directions at
-        moving instants (``Observation.friction_tolerance``: the direction's variation within
-        a fit window).
-    d2_cap : 9.0; the most one instant's squared distance counts in the likelihood
+    friction_tolerance : 0.0 rad (off); least widening of the sliding friction directions at
+        moving instants (``Observation.friction_tolerance``).
+    d2_cap : inf (off); the most one instant's squared distance counts in the likelihood
         (``Observation.d2_cap``: an outlier model, so one instant the contact model cannot
-        explain costs a particle at most ``d2_cap / 2``; inf: no cap).
-
-    The floors, ``friction_tolerance`` and ``d2_cap`` are the error model; they were chosen
-    together on env seeds 0-99 (docs/calibration.md, "Choosing the error model").
+        explain costs a particle at most ``d2_cap / 2``).
     sigma_margin : 4.0; sd of the pose error each marker-frame constraint is padded by.
     extent : 0.3 m; lever arm that turns the tracker's rotation noise into a displacement.
     pixel_pad : 1.5; pixels the silhouette's cone is padded by (plus the pose error's angle).
@@ -92,12 +88,12 @@ class ExperimentConfig:
         half_window=10, degree=2, rotation_noise_frame="body", max_instants=3,
         matched_force=True))
     block: int = 5
-    accel_floor: float = 0.025
-    alpha_floor: float = 0.25
-    force_floor: float = 0.025
+    accel_floor: float = 0.1
+    alpha_floor: float = 1.0
+    force_floor: float = 0.1
     twist_sigmas: float = 5.0
-    friction_tolerance: float = 0.1
-    d2_cap: float = 9.0
+    friction_tolerance: float = 0.0
+    d2_cap: float = float("inf")
     sigma_margin: float = 4.0
     extent: float = 0.3
     pixel_pad: float = 1.5

@@ -161,11 +161,6 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
         40-degree view is truncated differ);
       - ``reward`` (``"width"``, the default, or ``"log_volume"``) and ``reward_parameters``
         (a subset of the parameters, or weights) choose the width term's score;
-      - the error model (``ExperimentConfig``) is sharper and robust: floors of 0.025 N,
-        0.025 m/s^2 and 0.25 rad/s^2 (were 0.1, 0.1 and 1.0), sliding friction directions
-        widened by 0.1 rad, and each instant's squared distance capped at 9
-        (``Observation.d2_cap``); the intervals are narrower (mass and mu about half as wide)
-        and their coverage nearer the level (docs/calibration.md);
       - initial version.
     """
 
