@@ -44,6 +44,8 @@ from benchmarks.coverage import (
     bias_table,
     calibration_plot,
     coverage_table,
+    key_values,
+    parse_glue,
     width_table,
 )
 from benchmarks.filter_study import HEADLINE
@@ -83,8 +85,8 @@ class CalibrationRun:
         return f"{self.study}-s{self.seed}"
 
     def key(self) -> dict[str, Any]:
-        return {**asdict(self), "levels": list(self.levels), "glue": dict(self.glue),
-                "options": dict(self.options)}
+        return {**asdict(self), "levels": list(self.levels), "glue": key_values(self.glue),
+                "options": key_values(self.options)}
 
 
 def calibration_run(spec: CalibrationRun) -> list[dict[str, Any]]:
@@ -200,7 +202,7 @@ def _parse(argv: list[str] | None) -> argparse.Namespace:
         if getattr(a, name) < 0:
             p.error(f"--{name.replace('_', '-')} must be >= 0")
     try:
-        a.glue = {k: float(v) for k, v in (x.split("=", 1) for x in a.glue)}
+        a.glue = parse_glue(a.glue)
         a.filter = {k: int(v) if v.isdigit() else float(v)
                     for k, v in (x.split("=", 1) for x in a.filter)}
     except ValueError:

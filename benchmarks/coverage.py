@@ -11,6 +11,7 @@ median width over the prior's (:func:`width_table`), the bias of the interval's 
 from __future__ import annotations
 
 import io
+import math
 from collections.abc import Sequence
 from typing import Any
 
@@ -24,6 +25,28 @@ LEVELS: tuple[float, ...] = (0.5, 0.8, 0.9, 0.95, 0.99)
 """The levels the calibration is measured at."""
 
 KINDS: tuple[str, ...] = ("marginal", "joint")
+
+
+def key_values(pairs: Sequence[tuple[str, Any]]) -> dict[str, Any]:
+    """``(key, value)`` pairs as a run store's JSON key: a non-finite float as its repr
+    (``"inf"``; JSON has no inf)."""
+    return {k: v if not isinstance(v, float) or math.isfinite(v) else repr(v)
+            for k, v in pairs}
+
+
+def parse_glue(items: Sequence[str]) -> dict[str, float]:
+    """``KEY=NUMBER`` command-line pairs (``ExperimentConfig`` fields, e.g. ``d2_cap=inf``)
+    as a dict; ValueError naming the pair that is not one."""
+    out = {}
+    for item in items:
+        key, sep, val = item.partition("=")
+        try:
+            out[key] = float(val)
+        except ValueError:
+            raise ValueError(f"{item!r} is not KEY=NUMBER") from None
+        if not sep or not key:
+            raise ValueError(f"{item!r} is not KEY=NUMBER")
+    return out
 
 
 def interval_record(filt: Any, levels: Sequence[float] = LEVELS) -> dict[str, Any]:

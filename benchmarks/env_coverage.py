@@ -28,6 +28,7 @@ from typing import Any
 import numpy as np
 from tqdm import tqdm
 
+from benchmarks.coverage import key_values, parse_glue
 from benchmarks.filter_study import HEADLINE
 from poke_gym import LEARNED_PARAMETERS
 from training import results_io
@@ -115,7 +116,7 @@ class CoverageEpisode:
     def key(self) -> dict[str, Any]:
         """The stored episode's key (``filter_options`` only when set, so stores written
         without them still resume)."""
-        key = {**asdict(self), "glue": dict(self.glue)}
+        key = {**asdict(self), "glue": key_values(self.glue)}
         options = key.pop("filter_options")
         return {**key, "filter_options": dict(options)} if options else key
 
@@ -162,10 +163,17 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     p.add_argument("--tilt-max", type=float, default=None,
                    help="ExperimentConfig.tilt_max, rad (a large value disables the tilt drop)")
     p.add_argument("--guard", type=int, default=None, help="ExperimentConfig.guard, samples")
+    p.add_argument("--glue", nargs="*", default=[], metavar="KEY=VALUE",
+                   help="other ExperimentConfig fields (numbers), e.g. d2_cap=9 force_floor=0.05")
     p.add_argument("--filter-options", type=json.loads, default={},
                    help='the env\'s filter_options as JSON, e.g. \'{"diffusion_horizon": 24}\'')
     a = p.parse_args(argv)
-    glue = {k: v for k, v in (("tilt_max", a.tilt_max), ("guard", a.guard)) if v is not None}
+    try:
+        glue = parse_glue(a.glue)
+    except ValueError as exc:
+        p.error(f"--glue: {exc}")
+    glue.update({k: v for k, v in (("tilt_max", a.tilt_max), ("guard", a.guard))
+                 if v is not None})
     options = tuple(sorted(a.filter_options.items()))
     specs = [CoverageEpisode(a.seed + i, a.experiments, a.particles, tuple(sorted(glue.items())),
                              options) for i in range(a.episodes)]

@@ -13,13 +13,17 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
+from poke_gym.belief import history_score
 from poke_gym.belief.evidence import compute_evidence, profile_log_lik
 from poke_gym.belief.history_score import HistoryStack, score_history
 from poke_gym.belief.hull_generators import hull_generators
+from poke_gym.belief.nearest import distance as _dist
 from poke_gym.belief.particles import to_physical
+from poke_gym.belief.rules.interval import _cell_log_likelihoods
 from poke_gym.envs.experiment import ExperimentConfig, model_error_split
 from tests.test_belief_filter import _run
 from tests.test_belief_history_score import _case
+from tests.test_belief_nearest import count_calls
 
 
 def _by_hand(obs, z, t, args, cap):
@@ -47,9 +51,18 @@ def test_an_observation_counts_its_distance_at_most_the_cap():
     assert bound > 0  # the cap did bind
 
 
-@pytest.mark.parametrize("seed", [60, 61])
-def test_history_scoring_counts_the_cap_and_its_early_rejection_stays_exact(seed):
+@pytest.mark.parametrize("seed, path", [(60, "fused"), (61, "fused"), (62, "uncertified"),
+                                        (62, "general")])
+def test_history_scoring_counts_the_cap_and_its_early_rejection_stays_exact(
+        seed, path, monkeypatch):
+    """The compiled loop, and the cases it hands back (the iteration cap cut to 1: finished
+    by ``_finish_uncertified``; every warm index refused: the general path)."""
     f, zp, thr, w, order, sets, _ = _case(seed)
+    seen = count_calls(monkeypatch, history_score, "_finish_uncertified")
+    if path == "uncertified":
+        monkeypatch.setattr(_dist, "_MAX_MAJOR", 1)
+    elif path == "general":
+        monkeypatch.setattr(history_score, "_MAX_WARM_INDEX", 0)
     args = f._ev_args()
     raw = np.column_stack([compute_evidence(o, zp, t, *args).d2_min
                            for t, o in enumerate(f.history)])
@@ -64,6 +77,25 @@ def test_history_scoring_counts_the_cap_and_its_early_rejection_stays_exact(seed
     assert 0 < alive.sum() < alive.size
     np.testing.assert_allclose(per[alive], per_hand[alive], rtol=0, atol=1e-9)
     assert np.any(raw[alive] > cap)  # some alive proposal had a capped distance
+    assert bool(seen) == (path == "uncertified")
+
+
+def test_the_interval_rules_bounds_count_the_cap():
+    """``_cell_log_likelihoods`` (the interval rule's bounds over a normal-force cell): with a
+    cap, each bound is the uncapped one raised to ``log_norm - cap / 2`` where it is lower."""
+    _, obs, f = _run(64, 48, 3)
+    z, args = f.coordinates, f._ev_args()
+    ev = compute_evidence(replace(obs[1], d2_cap=float("inf")), z, 1, *args)
+    n_hat = float(np.median(ev.wrench[:, 2]))
+    lmin_u, lmax_u = _cell_log_likelihoods(ev, 0.8 * n_hat, 1.2 * n_hat, n_hat, 1.0, False)
+    cap = float(np.median(2 * (ev.log_norm - lmin_u)))  # binds for the far vertices of half
+    lmin_c, lmax_c = _cell_log_likelihoods(replace(ev, d2_cap=cap), 0.8 * n_hat, 1.2 * n_hat,
+                                           n_hat, 1.0, False)
+    floor = ev.log_norm - 0.5 * cap
+    np.testing.assert_allclose(lmax_c, np.maximum(lmax_u, floor), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(lmin_c, np.minimum(np.maximum(lmin_u, floor), lmax_c), rtol=0,
+                               atol=1e-12)
+    assert np.any(lmin_c > lmin_u)
 
 
 def test_the_filter_scores_points_with_the_capped_likelihood():
@@ -98,5 +130,20 @@ def test_a_saved_filter_keeps_its_observations_caps(tmp_path):
     f.save(tmp_path / "f.npz")
     g = BoundedParticleFilter.load(tmp_path / "f.npz", prior=f.prior)
     assert [o.d2_cap for o in g.history] == [3.0, 4.0, 5.0]
+    assert all(o.d2_cap == np.inf for o in BoundedParticleFilter.load(
+        _without_caps(tmp_path / "f.npz"), prior=f.prior).history)
     z = f.coordinates
     assert np.array_equal(g.log_lik_at(to_physical(z)), f.log_lik_at(to_physical(z)))
+
+
+def _without_caps(path):
+    """A copy of a saved filter without the caps in its meta (a file saved before them)."""
+    import json
+
+    data = dict(np.load(path, allow_pickle=False))
+    meta = json.loads(str(data["meta"]))
+    del meta["d2_caps"]
+    data["meta"] = np.array(json.dumps(meta))
+    out = path.with_name("old.npz")
+    np.savez(out, **data)
+    return out

@@ -116,9 +116,9 @@ def test_bad_settings_are_refused(kw, word):
 
 def test_a_proposal_beyond_the_float_range_leaves_the_margins_finite():
     """A far edge proposal can overflow ``to_physical`` (a value of inf); the resolution is
-    the span of the proposals that have a value. Before, env seed 62 with halved error-model
-    floors got an infinite resolution at its first experiment, and the step raised ("pad:
-    margins must be finite")."""
+    the span of the proposals that have a value. Env seed 62 with halved floors, no friction
+    widening and no cap makes such a proposal at its first experiment (an infinite
+    resolution makes the step raise "pad: margins must be finite")."""
     import gymnasium
 
     import poke_gym  # noqa: F401  (registers the env)
@@ -127,7 +127,8 @@ def test_a_proposal_beyond_the_float_range_leaves_the_margins_finite():
     levels = (0.5, 0.8, 0.9, 0.95, 0.99)
     env = gymnasium.make("UnknownObjectPoke-v0", n_particles=128, budget=2,
                          experiment=ExperimentConfig(force_floor=0.05, accel_floor=0.05,
-                                                     alpha_floor=0.5),
+                                                     alpha_floor=0.5, friction_tolerance=0.0,
+                                                     d2_cap=float("inf")),
                          filter_options={"profile_levels": levels})
     env.reset(seed=62)
     env.step(int(np.random.default_rng(62).integers(env.action_space.n)))

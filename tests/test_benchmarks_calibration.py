@@ -35,3 +35,19 @@ def test_calibration_runs_stores_and_resumes(tmp_path, monkeypatch) -> None:
 def test_calibration_refuses_levels_without_the_targets(tmp_path) -> None:
     with pytest.raises(SystemExit):
         calibration.main(["--levels", "0.5", "--json", str(tmp_path / "x.json")])
+
+
+def test_glue_pairs_parse_and_an_infinite_value_stores_as_json():
+    import json
+
+    from benchmarks.calibration import CalibrationRun
+    from benchmarks.coverage import parse_glue
+
+    glue = parse_glue(["d2_cap=inf", "force_floor=0.05"])
+    assert glue == {"d2_cap": float("inf"), "force_floor": 0.05}
+    run = CalibrationRun("env", 0, 20, 128, (0.8, 0.95), tuple(sorted(glue.items())))
+    key = json.loads(json.dumps(run.key(), allow_nan=False))  # the store's writer refuses NaN
+    assert key["glue"] == {"d2_cap": "inf", "force_floor": 0.05}
+    for bad in ("bogus", "=1", "d2_cap=big"):
+        with pytest.raises(ValueError, match="KEY=NUMBER"):
+            parse_glue([bad])

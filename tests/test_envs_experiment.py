@@ -402,7 +402,7 @@ def test_experiment_config_docstring_gives_every_field_and_its_default():
     assert set(documented) | {"estimation"} == {f.name for f in dataclasses.fields(cfg)}
     for name, text in documented.items():
         literal = re.match(r"\(.*\)|[\w.+-]+", text).group(0)  # the value, without units
-        value = np.pi if literal == "pi" else ast.literal_eval(literal)
+        value = {"pi": np.pi, "inf": np.inf}.get(literal) or ast.literal_eval(literal)
         assert value == getattr(cfg, name), (name, text)
     est = cfg.estimation  # the estimation entry's words
     assert (est.half_window, est.degree, est.rotation_noise_frame, est.max_instants,

@@ -11,9 +11,10 @@ For ``n`` particles and one :class:`~poke_gym.belief.observation.Observation`:
 3. the profile likelihood: the nearest point of the cone ``{N h : N >= 0, h in hull}``
    (``cone_mahalanobis``, a non-negative least-squares problem), so both the pressure
    distribution and the normal force are profiled out;
-   ``log L = -d2 / 2 - 0.5 log det(2 pi S)``, with ``d2`` in the covariance of the noise
-   plus the observation's model error and ``S`` that of the noise alone (the model error is
-   profiled out: ``Observation.force_model_cov``).
+   ``log L = -min(d2, d2_cap) / 2 - 0.5 log det(2 pi S)``, with ``d2`` in the covariance of
+   the noise plus the observation's model error, ``S`` that of the noise alone (the model
+   error is profiled out: ``Observation.force_model_cov``) and ``d2_cap`` the observation's
+   outlier cap (``Observation.d2_cap``, inf by default).
 
 Steps 2-3 run as one compiled pass over the particles (:func:`profile_log_lik`: vertices,
 whitening and the Lawson-Hanson kernel ``cone_jit.cone_features_batch`` without
@@ -128,7 +129,8 @@ def compute_evidence(
     fused = _fused_cone_d2(gen.features, g.com, mus, g.wrench, g.cov)
     d2, normal = _cone_d2(verts, g.wrench, g.cov) if fused is None else fused[:2]
     loglik = g.log_norm - 0.5 * np.minimum(d2, obs.d2_cap)  # (Observation.d2_cap)
-    if not (np.all(np.isfinite(loglik)) and np.all(np.isfinite(verts))):
+    if not (np.all(np.isfinite(d2)) and np.all(np.isfinite(loglik))
+            and np.all(np.isfinite(verts))):
         raise ValueError("compute_evidence: non-finite likelihood (check the observation)")
     return Evidence(
         wrench=g.wrench, cov=g.cov, vertices=verts, d2_min=d2, normal_force=normal,
@@ -230,7 +232,7 @@ def profile_log_lik_warm(
     else:
         d2, _, active = fused
     loglik = g.log_norm - 0.5 * np.minimum(d2, obs.d2_cap)  # (Observation.d2_cap)
-    if not np.all(np.isfinite(loglik)):
+    if not (np.all(np.isfinite(d2)) and np.all(np.isfinite(loglik))):  # (a capped inf too)
         raise ValueError("compute_evidence: non-finite likelihood (check the observation)")
     return loglik, d2, active
 

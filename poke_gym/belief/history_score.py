@@ -1,7 +1,8 @@
 """Metropolis proposals scored against the whole stored history, with exact early rejection.
 
 ``log L_t <= log_norm_t`` (the squared distance is >= 0), so ``sum_t w_t log_norm_t - sum_{t
-done} w_t d2_t / 2`` bounds a proposal's target from above; a proposal is dropped as soon as
+done} w_t min(d2_t, cap_t) / 2`` (``cap_t`` the observation's ``d2_cap``) bounds a proposal's
+target from above; a proposal is dropped as soon as
 that bound falls to its threshold (it would be rejected anyway), the observations taken in a
 given order (the filter's: the most discriminating first).
 
@@ -190,6 +191,6 @@ def _finish_uncertified(
     d2[bad] = d2_bad
     d2 = np.maximum(d2, 0.0)
     loglik = log_norm - 0.5 * np.minimum(d2, d2_cap)
-    if not np.all(np.isfinite(loglik)):
+    if not (np.all(np.isfinite(d2)) and np.all(np.isfinite(loglik))):
         raise ValueError("compute_evidence: non-finite likelihood (check the observation)")
     return loglik, d2, act

@@ -252,7 +252,8 @@ class Maintenance:
         """Per-observation log-likelihoods of proposals, with exact early rejection.
 
         ``log L_t <= log_norm_t`` (the squared distance is >= 0), so
-        ``sum_t w_t log_norm_t - sum_{t done} w_t d2_t / 2`` bounds the target from above;
+        ``sum_t w_t log_norm_t - sum_{t done} w_t min(d2_t, cap_t) / 2`` (``cap_t`` the
+        observation's ``d2_cap``) bounds the target from above;
         a proposal is dropped as soon as that bound falls to its threshold (it would be
         rejected anyway). Returns ``(per (k, T), alive (k,))``; rows with ``alive`` are
         complete. ``sets`` (k, T, 6), if given, holds warm-start active sets for the solves

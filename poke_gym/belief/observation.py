@@ -95,7 +95,7 @@ class Observation:
         the distance (covariance ``S + M``) but leave the normaliser to the noise ``S``
         alone. Put into ``force_cov`` / ``kinematics_cov`` instead, a particle-dependent
         floor would rank the particles through the normaliser by how much of it they pick up
-        (the env's 1 rad/s^2 alpha floor favoured light particles, docs/env.md).
+        (an alpha floor as noise favours light particles, docs/env.md).
     """
 
     position: NDArray[np.float64]

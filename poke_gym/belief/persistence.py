@@ -4,8 +4,9 @@ Arrays: the particle coordinates ``z``, the SMC log-weights ``logw``, the per-ob
 log-likelihoods ``per_obs``, the warm-start sets ``active``, the box prior, the kernel's state,
 the rule's state (``rule__<name>``) and every stored observation's arrays
 (``obs<t>__<field>``); ``meta`` is a JSON string with the rule's name and options, the
-maintenance options, the RNG state, the diagnostics and the observations' motion cases and
-times (as float hex, exact). A loaded filter continues bit-identically
+maintenance options, the RNG state, the diagnostics and the observations' motion cases,
+times, widening (``twist_sigmas``, ``friction_tolerance``) and outlier caps (``d2_cap``; a
+file without them loads with inf), as float hex (exact). A loaded filter continues bit-identically
 (:func:`load_filter`).
 """
 

@@ -79,6 +79,9 @@ class ExperimentConfig:
     workspace : ((-0.35, -0.35, -0.4), (0.35, 0.35, 0.1)) m; (lo, hi) box around the marker
         known to hold the object, marker frame.
 
+    The floors, ``friction_tolerance`` and ``d2_cap`` are the error model; docs/calibration.md
+    ("Sharper error models") measures others on the tuning and the report blocks.
+
     The guards are :mod:`poke_gym.envs.instant_guards` (``untilted`` for ``tilt_max`` and
     ``guard``, ``steady`` and ``clear_of`` with ``command_changes`` for ``transition_guard``
     and ``command_jump``, ``unrocked`` for ``rock_max``).

@@ -161,6 +161,8 @@ class UnknownObjectPokeEnv(gym.Env[NDArray[np.float32], np.int64]):
         40-degree view is truncated differ);
       - ``reward`` (``"width"``, the default, or ``"log_volume"``) and ``reward_parameters``
         (a subset of the parameters, or weights) choose the width term's score;
+      - ``ExperimentConfig.d2_cap`` caps the squared distance each instant counts in the
+        likelihood (an outlier model; off by default);
       - initial version.
     """
 

@@ -28,6 +28,9 @@ predictive density of the normal force under the particle set). ``N`` ranges ove
     L_max,k(N) = phi(o_k; nearest point of N H_k, Sigma_k) p(N)
     L_min,k(N) = phi(o_k; farthest vertex of N H_k, Sigma_k) p(N)
 
+(each density's squared distance counted at most the observation's ``d2_cap``, as in the
+likelihood rule: ``min`` is monotone, so the bounds stay bounds)
+
 and the coupled bounds are ``u_b = sup_N GBR_upper_b(N)`` and ``l_b = inf_N GBR_lower_b(N)``.
 
 Computation, sound by construction (it errs toward wider intervals). The N range is split into
