@@ -137,7 +137,7 @@ def test_a_saved_filter_keeps_its_observations_caps(tmp_path):
 
 
 def _without_caps(path):
-    """A copy of a saved filter without the caps in its meta (a file saved before them)."""
+    """A copy of a saved filter without the caps in its meta (an older file format)."""
     import json
 
     data = dict(np.load(path, allow_pickle=False))

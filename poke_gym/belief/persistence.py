@@ -119,7 +119,7 @@ def load_filter(cls: type[BoundedParticleFilter], path: str | PathLike[str],
     rng.bit_generator.state = state
     z, n_hist = arrays["z"], int(meta["n_history"])
     _check_loaded(z, arrays["logw"], arrays["per_obs"], n_hist)
-    caps = meta.get("d2_caps", [float("inf").hex()] * n_hist)  # (files saved before the cap)
+    caps = meta.get("d2_caps", [float("inf").hex()] * n_hist)  # (a file without caps: none)
     f = cls.__new__(cls)
     f.prior, f.rng = prior, rng
     f.rule_name, f.rule_options = meta["rule"], meta["rule_options"]
