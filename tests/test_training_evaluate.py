@@ -361,6 +361,9 @@ def test_cli_quick_configuration_and_run(tmp_path: pathlib.Path) -> None:
     cfg = ev.config_from_args(["--quick", "--out", str(tmp_path)])
     assert cfg.objects == ("box-0", "cylinder-0", "prism-0", "composite-0")
     assert cfg.episodes >= 1 and cfg.experiments >= 1 and cfg.n_particles <= 128
+    assert cfg.seed == 10_000  # the report block
+    assert ev.config_from_args(["--quick", "--seed", "3", "--out", str(tmp_path)]).seed == 3
+    assert ev.config_from_args(["--out", str(tmp_path)]).seed == 0
     ev.main(["--agents", "random", "--episodes", "2", "--experiments", "3", "--objects",
              "cylinder-2,box-1", "--out", str(tmp_path), "--env-factory", FACTORY,
              "--n-boot", "100", "--no-progress", "--no-plots"])
