@@ -4,7 +4,7 @@ Usage::
 
     python -m benchmarks.env_coverage --episodes 30 --experiments 20 --particles 256 \\
         [--seed 0] [--json OUT] [--workers 1] [--backend local|ray [--address ADDR]] \\
-        [--out DIR] [--filter-options JSON]
+        [--out DIR] [--filter-options JSON] [--glue KEY=NUMBER ...]
 
 Per episode: ``UnknownObjectPoke-v0`` on a random object (``reset(seed=seed + episode)``),
 ``--experiments`` uniformly random behaviours (drawn from a generator seeded the same way),

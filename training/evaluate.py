@@ -410,7 +410,7 @@ def build_parser() -> argparse.ArgumentParser:
                    "cylinder-0, prism-0, composite-0, box-1, ...) or comma-separated names "
                    "(built-in, or the example user objects of poke_gym.sim.EXAMPLE_OBJECTS)")
     p.add_argument("--seed", type=int, help="root seed of the episodes (default 0; quick "
-                   "10,000, the report block: no constant was chosen on it)")
+                   "10,000, the report block: no constant is chosen on it)")
     p.add_argument("--out", required=True, type=pathlib.Path, help="output directory")
     add_backend_arguments(p)
     p.add_argument("--quick", action="store_true",
