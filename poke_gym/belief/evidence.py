@@ -42,7 +42,8 @@ from poke_gym.belief.observation import Observation
 from poke_gym.belief.wrench_gaussian import Gaussian, gaussian_part
 from poke_gym.mechanics.wrench import wrenches_from_generators
 
-__all__ = ["Evidence", "compute_evidence", "profile_log_lik", "profile_log_lik_warm"]
+__all__ = ["Evidence", "capped_log_lik", "compute_evidence", "profile_log_lik",
+           "profile_log_lik_warm"]
 
 
 @dataclass(frozen=True)
@@ -90,6 +91,22 @@ class Evidence:
         return int(self.d2_min.shape[0])
 
 
+def capped_log_lik(log_norm: NDArray[np.float64], d2: NDArray[np.float64],
+                   d2_cap: float) -> NDArray[np.float64]:
+    """The profile log-likelihood ``log_norm - min(d2, d2_cap) / 2`` (``Observation.d2_cap``;
+    inf: no cap). The compiled history scoring computes the same inline.
+
+    Raises
+    ------
+    ValueError
+        If a distance or the result is not finite (a capped infinite distance too).
+    """
+    loglik = log_norm - 0.5 * np.minimum(d2, d2_cap)
+    if not (np.all(np.isfinite(d2)) and np.all(np.isfinite(loglik))):
+        raise ValueError("compute_evidence: non-finite likelihood (check the observation)")
+    return loglik
+
+
 def compute_evidence(
     obs: Observation,
     z: NDArray[np.float64],
@@ -128,10 +145,9 @@ def compute_evidence(
     verts = _vertices(gen.features, g.com, mus)
     fused = _fused_cone_d2(gen.features, g.com, mus, g.wrench, g.cov)
     d2, normal = _cone_d2(verts, g.wrench, g.cov) if fused is None else fused[:2]
-    loglik = g.log_norm - 0.5 * np.minimum(d2, obs.d2_cap)  # (Observation.d2_cap)
-    if not (np.all(np.isfinite(d2)) and np.all(np.isfinite(loglik))
-            and np.all(np.isfinite(verts))):
+    if not np.all(np.isfinite(verts)):
         raise ValueError("compute_evidence: non-finite likelihood (check the observation)")
+    loglik = capped_log_lik(g.log_norm, d2, obs.d2_cap)
     return Evidence(
         wrench=g.wrench, cov=g.cov, vertices=verts, d2_min=d2, normal_force=normal,
         log_norm=g.log_norm, log_lik_max=loglik, motion=obs.motion, index=int(index),
@@ -231,10 +247,7 @@ def profile_log_lik_warm(
         active = np.full((z.shape[0], 6), -1, dtype=np.int16)
     else:
         d2, _, active = fused
-    loglik = g.log_norm - 0.5 * np.minimum(d2, obs.d2_cap)  # (Observation.d2_cap)
-    if not (np.all(np.isfinite(d2)) and np.all(np.isfinite(loglik))):  # (a capped inf too)
-        raise ValueError("compute_evidence: non-finite likelihood (check the observation)")
-    return loglik, d2, active
+    return capped_log_lik(g.log_norm, d2, obs.d2_cap), d2, active
 
 
 def _vertices(features: NDArray[np.float64], com: NDArray[np.float64],

@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from poke_gym.belief.evidence import profile_log_lik_warm
+from poke_gym.belief.evidence import capped_log_lik, profile_log_lik_warm
 from poke_gym.belief.hull_generators import HullGenerators
 from poke_gym.belief.nearest import active_set, cone_mahalanobis
 from poke_gym.belief.nearest import distance as _dist
@@ -51,6 +51,7 @@ class HistoryStack:
     features : (5, M) every observation's generator features transposed, observation t's
         in columns ``offsets[t]:offsets[t + 1]``.
     offsets : (T + 1,) int64.
+    caps : (T,) the observations' ``d2_cap``.
     """
 
     observations: tuple[Observation, ...]
@@ -58,6 +59,7 @@ class HistoryStack:
     inputs: StackedInputs
     features: NDArray[np.float64]
     offsets: NDArray[np.int64]
+    caps: NDArray[np.float64]
 
     @classmethod
     def of(cls, observations: Sequence[Observation], generators: Sequence[HullGenerators],
@@ -68,7 +70,8 @@ class HistoryStack:
         return cls(observations=tuple(observations), key=(float(jitter), float(length)),
                    inputs=StackedInputs.of(observations, jitter, length),
                    features=np.ascontiguousarray(np.concatenate(feats, axis=1)),
-                   offsets=np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64))
+                   offsets=np.concatenate([[0], np.cumsum(sizes)]).astype(np.int64),
+                   caps=np.array([o.d2_cap for o in observations], dtype=np.float64))
 
     def covers(self, history: Sequence[Observation], key: tuple[float, float]) -> int:
         """How many of ``history``'s first observations this stack holds (-1 if it holds
@@ -95,7 +98,8 @@ class HistoryStack:
             inputs=self.inputs.extended(more.inputs),
             features=np.ascontiguousarray(np.concatenate([self.features, more.features],
                                                          axis=1)),
-            offsets=np.concatenate([self.offsets, self.offsets[-1] + more.offsets[1:]]))
+            offsets=np.concatenate([self.offsets, self.offsets[-1] + more.offsets[1:]]),
+            caps=np.concatenate([self.caps, more.caps]))
 
 
 def score_history(
@@ -135,7 +139,7 @@ def score_history(
     mus = np.exp(zv[:, 4])
     sizes = np.diff(stack.offsets)
     caps = 3 * sizes + 20 if _dist._MAX_MAJOR is None else np.full_like(sizes, _dist._MAX_MAJOR)
-    dcap = np.array([o.d2_cap for o in history], dtype=np.float64)
+    dcap = stack.caps
     tol = np.array([active_set.RTOL, active_set.ATOL, active_set.LOOSE_RTOL,
                     active_set.LOOSE_ATOL])
     rows, d2 = np.empty(k, dtype=np.int64), np.empty(k)
@@ -190,7 +194,4 @@ def _finish_uncertified(
         return None
     d2[bad] = d2_bad
     d2 = np.maximum(d2, 0.0)
-    loglik = log_norm - 0.5 * np.minimum(d2, d2_cap)
-    if not (np.all(np.isfinite(d2)) and np.all(np.isfinite(loglik))):
-        raise ValueError("compute_evidence: non-finite likelihood (check the observation)")
-    return loglik, d2, act
+    return capped_log_lik(log_norm, d2, d2_cap), d2, act
